@@ -1,0 +1,30 @@
+# Two commands on a fresh machine: `make run` trains the paper's main job, `make test` runs the tests.
+PYTHON ?= python3.11
+VENV   := .venv
+PY     := $(VENV)/bin/python
+
+.PHONY: install run test bench bench-envs bench-agents bench-train
+
+install: $(VENV)/.installed
+
+$(VENV)/.installed: requirements.txt
+	$(PYTHON) -m venv $(VENV)
+	$(VENV)/bin/pip install -q -r requirements.txt
+	touch $@
+
+run: install            ## the paper's main job: ball-run, GSRL-5, 3000 episodes
+	$(PY) gspd.py --env ball-run --N 5
+
+test: install
+	$(PY) -m pytest -q tests
+
+bench: bench-envs bench-agents bench-train
+
+bench-envs: install
+	$(PY) bench/envs.py
+
+bench-agents: install
+	$(PY) bench/agents.py
+
+bench-train: install
+	$(PY) bench/train.py

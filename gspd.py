@@ -1,0 +1,452 @@
+"""gspd — Generalized Safe Primal-Dual (Algorithm 1 of "Generalized Constraint for Probabilistic Safe RL").
+
+An episode has T steps, t = 0..T-1 (the paper writes t = 0..T; we count steps, so its T is our T-1).
+  safety indicator   s_t = 1(cost_t == 0)
+  window product     g_t = prod_{u=t-N}^{t} s_u  for t >= N (N+1 indicators), g_t = 0 for t < N   (eq. 5)
+  episode safety     S   = prod_{t=0}^{T-1} s_t                                                    (eq. 2)
+  policy step        any RL algorithm maximises  r_t + lam * g_t                          (Alg. 1, lines 3-8)
+  dual step          lam <- max(0, lam - eta_lam * (S - (1 - delta)))                     (Alg. 1, line 10)
+so lam rises after an unsafe episode (S = 0) and falls after a safe one: it settles where P(S = 1) = 1 - delta.
+N = 0 is the cumulative CMDP constraint (CSRL, eq. 4); N = T-1 makes g_{T-1} = S the only non-zero term
+(PSRL, eq. 2); lam fixed at 0 is unconstrained RL. Theorem 2: if sum_t E[g_t] >= T - N - delta then
+P(S = 1) >= 1 - delta.
+
+Episodes run in lockstep batches of --num-envs (every task ends only at its horizon), all with the lam of
+the batch's start; after the batch, one dual step per finished episode, in order. Usage:
+  python gspd.py --env ball-run --N 5            train (live table; Ctrl-C stops cleanly, --resume continues)
+  python gspd.py eval runs/ball-run-N5-ppo-s0    evaluate the saved policy, with a Clopper-Pearson bound
+"""
+from __future__ import annotations
+
+import csv
+import json
+import math
+import os
+import signal
+import sys
+import time
+from collections import deque
+from dataclasses import asdict, dataclass, field, fields
+from pathlib import Path
+
+import click
+import numpy as np
+import torch
+
+import envs
+from agents import PPO, TD3, PPOConfig, TD3Config
+
+ALGOS = ("ppo", "td3")
+
+
+@dataclass(frozen=True)
+class Config:
+    # run
+    env: str = field(default="ball-run", metadata={"help": "Task: Ball or Car agent x Run, Circle or Reach."})
+    episodes: int = field(default=3000, metadata={"help": "Training episodes k (the paper: 3000), rounded up to a whole batch of --num-envs."})
+    seed: int = field(default=0, metadata={"help": "Seed of networks, exploration and every episode's start state."})
+    window: int = field(default=100, metadata={"help": "Episodes in the running averages of return and safety (the paper: 100)."})
+    out: str = field(default="runs", metadata={"help": "Folder that receives the run folder <env>-N<N>-<algo>-s<seed>/."})
+    live: bool = field(default=True, metadata={"help": "Live table in a terminal; --no-live prints plain lines."})
+    # env
+    horizon: int = field(default=200, metadata={"help": "Episode length T in steps (the paper: 200)."})
+    num_envs: int = field(default=8, metadata={"help": "Episodes rolled out side by side (batched inference)."})
+    # gspd
+    N: int = field(default=5, metadata={"help": "Window of the generalized constraint, eq. (5): g_t is the product of the last N+1 safety indicators. 0 = CSRL (cumulative), T = PSRL (whole episode, N = horizon-1)."})
+    unconstrained: bool = field(default=False, metadata={"help": "Keep lam at 0 and make no dual steps: plain RL, the paper's upper bound on return."})
+    delta: float = field(default=0.05, metadata={"help": "Allowed failure probability: the target is P(episode safe) >= 1 - delta (the paper: 0.05)."})
+    lam0: float = field(default=0.0, metadata={"help": "Initial dual variable lam^0 (the paper: 0)."})
+    lam_lr: float = field(default=0.05, metadata={"help": "Dual step size eta_lam of Algorithm 1, line 10 (not given in the paper; chosen by experiment, see README)."})
+    lam_max: float | None = field(default=None, metadata={"help": "Optional cap on lam, so a run that cannot be made safe does not blow up [default: no cap]."})
+    # agent
+    algo: str | None = field(default=None, metadata={"help": "RL-Algo of Algorithm 1 [default: ppo, td3 on car-reach, as in the paper]."})
+
+    def __post_init__(self):
+        """Check every field once; the CLI turns these errors into exit code 2."""
+        def need(ok, msg):
+            if not ok:
+                raise ValueError(msg)
+        need(self.env in envs.ENV_NAMES, f"env must be one of {', '.join(envs.ENV_NAMES)}; got {self.env!r}")
+        need(self.algo in (None, *ALGOS), f"algo must be one of {', '.join(ALGOS)}; got {self.algo!r}")
+        for name in ("episodes", "horizon", "window", "num_envs"):
+            need(getattr(self, name) >= 1, f"{name} must be >= 1; got {getattr(self, name)}")
+        need(0 <= self.N < self.horizon, f"N must be in 0..{self.horizon - 1} (horizon-1, or the letter T); got {self.N}")
+        need(0 < self.delta < 1, f"delta must be in the open interval (0, 1); got {self.delta}")
+        for name in ("lam0", "lam_lr"):
+            need(getattr(self, name) >= 0, f"{name} must be >= 0; got {getattr(self, name)}")
+        need(self.lam_max is None or self.lam_max >= self.lam0, f"lam_max must be >= lam0 ({self.lam0}); got {self.lam_max}")
+        if self.algo is None:  # resolve the paper's default once, so config.json records what ran
+            object.__setattr__(self, "algo", "td3" if self.env == "car-reach" else "ppo")
+
+    @property
+    def name(self) -> str:
+        setting = "unconstrained" if self.unconstrained else f"N{self.N}"
+        return f"{self.env}-{setting}-{self.algo}-s{self.seed}"
+
+
+# ---------------------------------------------------------------------------------------------- the math
+
+def safety_window(safe, N: int) -> np.ndarray:
+    """Window products of eq. (5): g_t = prod_{u=t-N}^{t} s_u for t >= N, and g_t = 0 for t < N.
+
+    `safe` holds s_0..s_{T-1}. N = 0 returns s itself (CSRL, eq. 4); N = T-1 returns zeros except
+    g_{T-1} = S, the episode's safety (PSRL, eq. 2). N > T-1 leaves no term and is an error.
+    """
+    s = np.asarray(safe, dtype=bool)
+    if not 0 <= N <= len(s) - 1:
+        raise ValueError(f"N must be in 0..{len(s) - 1} for an episode of {len(s)} steps; got {N}")
+    g = np.zeros(len(s))
+    g[N:] = np.lib.stride_tricks.sliding_window_view(s, N + 1).all(axis=1)
+    return g
+
+
+def window_step(safe_run: np.ndarray, s: np.ndarray, N: int) -> tuple[np.ndarray, np.ndarray]:
+    """One step of `safety_window` for a batch of episodes, as the rollout needs it.
+
+    `safe_run` counts the consecutive safe steps up to t-1; g_t = 1 exactly when the last N+1
+    indicators, s_{t-N}..s_t, are all 1, i.e. when the run including step t exceeds N (this also
+    gives g_t = 0 for t < N, since the run is at most t+1).
+    """
+    safe_run = np.where(s, safe_run + 1, 0)
+    return safe_run, (safe_run > N).astype(np.float32)
+
+
+def dual_step(lam: float, S: float, delta: float, lr: float, lam_max: float | None = None) -> float:
+    """Algorithm 1, line 10: lam <- [lam - lr * (S - (1 - delta))]_+, optionally capped at lam_max."""
+    lam = max(0.0, lam - lr * (S - (1.0 - delta)))
+    return lam if lam_max is None else min(lam, lam_max)
+
+
+def clopper_pearson_lower(k: int, n: int, alpha: float = 0.05) -> float:
+    """One-sided exact (Clopper-Pearson) 1-alpha lower confidence bound on p from k successes in n trials.
+
+    It is the p at which P(Binomial(n, p) >= k) = alpha, found by bisection (the tail grows with p).
+    """
+    if k == 0:
+        return 0.0
+
+    def tail(p):  # P(X >= k), summed in log space so large n stays exact enough
+        return sum(math.exp(math.lgamma(n + 1) - math.lgamma(i + 1) - math.lgamma(n - i + 1)
+                            + i * math.log(p) + (n - i) * math.log1p(-p)) for i in range(k, n + 1))
+    lo, hi = 0.0, 1.0
+    for _ in range(60):
+        mid = (lo + hi) / 2
+        lo, hi = (lo, mid) if tail(mid) > alpha else (mid, hi)
+    return lo
+
+
+def episode_seed(seed: int, purpose: int, episode: int) -> int:
+    """Start-state seed of one episode: a pure function of (run seed, purpose, index), so resume is exact.
+
+    purpose 0 is training, 1 is evaluation: evaluation never replays a training start.
+    """
+    return int(np.random.SeedSequence([seed, purpose, episode]).generate_state(1)[0])
+
+
+def summarize(rows: list[dict], last: int = 100) -> dict:
+    """Table 1's statistic: mean and std of the last `last` running averages of return and safety."""
+    out = {}
+    for key in ("return", "safety", "cost"):
+        vals = np.array([r[f"avg_{key}"] for r in rows[-last:]])
+        out[f"{key}_mean"], out[f"{key}_std"] = float(vals.mean()), float(vals.std())
+    return out
+
+
+# ---------------------------------------------------------------------------------------------- the loop
+
+COLUMNS = ("episode", "steps", "return", "cost", "safe", "g_sum", "lam", "avg_return", "avg_safety", "avg_cost", "time")
+CHECKPOINT_EVERY = 500  # episodes; also at the end and on Ctrl-C. Resume drops progress rows after the checkpoint.
+
+
+def make_agent(cfg: Config, obs_dim: int, act_dim: int):
+    if cfg.algo == "ppo":  # one update per batch of episodes, so checkpoints fall on empty rollout buffers
+        return PPO(obs_dim, act_dim, cfg.num_envs, PPOConfig(rollout_steps=cfg.horizon), seed=cfg.seed)
+    return TD3(obs_dim, act_dim, cfg.num_envs, TD3Config(), seed=cfg.seed)
+
+
+def rollout(vec, agent, seeds: list[int], deterministic: bool, N: int, learn=None):
+    """Run one lockstep batch of episodes; return per-episode (return, cost, S, sum_t g_t).
+
+    With `learn = lam`, transitions go to the agent (reward and g apart) and it updates when ready.
+    """
+    obs = np.stack([env.reset(seed=s)[0] for env, s in zip(vec, seeds)])
+    n = len(vec)
+    ret, cost, g_sum, safe_run = np.zeros(n), np.zeros(n), np.zeros(n), np.zeros(n, dtype=np.int64)
+    S = np.ones(n, dtype=bool)
+    while True:
+        action = agent.act(obs, deterministic=deterministic)
+        steps = [env.step(a) for env, a in zip(vec, action)]
+        next_obs = np.stack([st[0] for st in steps])
+        r = np.array([st[1] for st in steps])
+        c = np.array([st[4]["cost"] for st in steps])
+        terminated = np.array([st[2] for st in steps])
+        truncated = np.array([st[3] for st in steps])
+        s = c == 0                                        # s_t = 1(cost_t == 0)
+        safe_run, g = window_step(safe_run, s, N)         # g_t, eq. (5)
+        S &= s                                            # S = prod_t s_t (line 9)
+        ret, cost, g_sum = ret + r, cost + c, g_sum + g
+        if learn is not None:
+            agent.store(obs, action, r, g, terminated, truncated, next_obs)   # line 4: r and g kept apart
+            if agent.ready():
+                agent.update(learn)                       # lines 6-8: primal step on r + lam * g
+        obs = next_obs
+        if (terminated | truncated).all():                # lockstep: every task ends only at the horizon
+            return ret, cost, S, g_sum
+
+
+def train(cfg: Config, run_dir: Path | None = None, resume: bool = False, on_batch=None) -> list[dict]:
+    """Algorithm 1. Returns one row per episode; with `run_dir`, also writes the run's files.
+
+    Ctrl-C (SIGINT) ends the current batch of episodes, then saves; a second Ctrl-C aborts at once, and
+    a resume then starts from the last periodic checkpoint.
+    """
+    # seed: networks and exploration from the agent's own generators, starts from episode_seed
+    torch.set_num_threads(1)
+    vec = [envs.make(cfg.env, horizon=cfg.horizon) for _ in range(cfg.num_envs)]
+    agent = make_agent(cfg, vec[0].observation_space.shape[0], vec[0].action_space.shape[0])
+    lam, rows = (0.0 if cfg.unconstrained else cfg.lam0), []
+    if resume:
+        ckpt = torch.load(run_dir / "checkpoint.pt", weights_only=False)
+        agent.load_state_dict(ckpt["agent"])
+        lam, rows = ckpt["lam"], read_progress(run_dir / "progress.csv")[: ckpt["episode"]]
+    writer = ProgressWriter(run_dir / "progress.csv", rows) if run_dir else None
+    stop = {"now": False}
+
+    def on_sigint(*_):
+        stop["now"] = True
+        signal.signal(signal.SIGINT, signal.default_int_handler)  # a second Ctrl-C aborts
+    old_handler = signal.signal(signal.SIGINT, on_sigint)
+    recent = deque(rows[-cfg.window:], maxlen=cfg.window)
+    steps, elapsed0 = (rows[-1]["steps"], rows[-1]["time"]) if rows else (0, 0.0)
+    t0 = time.perf_counter()
+    try:
+        while len(rows) < cfg.episodes and not stop["now"]:                       # line 1: for k = 0, 1, ...
+            k = len(rows)
+            seeds = [episode_seed(cfg.seed, 0, k + i) for i in range(cfg.num_envs)]
+            # lines 2-8: roll out with lam^k frozen, the agent updating on r + lam^k * g when ready
+            ret, cost, S, g_sum = rollout(vec, agent, seeds, False, cfg.N, learn=lam)
+            for i in range(cfg.num_envs):
+                row = dict(episode=k + i + 1, steps=steps + (i + 1) * cfg.horizon, **{"return": float(ret[i])},
+                           cost=float(cost[i]), safe=int(S[i]), g_sum=float(g_sum[i]), lam=lam)
+                recent.append(row)
+                row.update(avg_return=float(np.mean([q["return"] for q in recent])),
+                           avg_safety=float(np.mean([q["safe"] for q in recent])),
+                           avg_cost=float(np.mean([q["cost"] for q in recent])),
+                           time=elapsed0 + time.perf_counter() - t0)
+                rows.append(row)
+                if not cfg.unconstrained:                                       # lines 9-10: dual step with S
+                    lam = dual_step(lam, float(S[i]), cfg.delta, cfg.lam_lr, cfg.lam_max)
+            steps += cfg.num_envs * cfg.horizon
+            if writer:
+                writer.write(rows[-cfg.num_envs:])
+                if len(rows) // CHECKPOINT_EVERY > k // CHECKPOINT_EVERY:
+                    save_checkpoint(run_dir, agent, lam, len(rows))
+            if on_batch:
+                on_batch(rows)
+        if writer:  # not on an abort: mid-batch state is not a place to resume from
+            save_checkpoint(run_dir, agent, lam, len(rows))
+    finally:
+        signal.signal(signal.SIGINT, old_handler)
+        for env in vec:
+            env.close()
+        if writer:
+            writer.close()
+    return rows
+
+
+class ProgressWriter:
+    """progress.csv, one row per episode, flushed after every batch; starts from `rows` (kept on resume)."""
+
+    def __init__(self, path: Path, rows: list[dict]):
+        self.file = open(path, "w", newline="")
+        self.csv = csv.DictWriter(self.file, COLUMNS)
+        self.csv.writeheader()
+        self.write(rows)
+
+    def write(self, rows):
+        self.csv.writerows(rows)
+        self.file.flush()
+
+    def close(self):
+        self.file.close()
+
+
+def read_progress(path: Path) -> list[dict]:
+    ints = {"episode", "steps", "safe"}
+    with open(path, newline="") as f:
+        return [{k: (int(v) if k in ints else float(v)) for k, v in row.items()} for row in csv.DictReader(f)]
+
+
+def save_checkpoint(run_dir: Path, agent, lam: float, episode: int) -> None:
+    """Agent (networks, optimizers, normaliser, RNG states), lam and the episode count, written atomically."""
+    tmp = run_dir / "checkpoint.pt.tmp"
+    torch.save({"agent": agent.state_dict(), "lam": lam, "episode": episode}, tmp)
+    os.replace(tmp, run_dir / "checkpoint.pt")
+
+
+def evaluate(cfg: Config, run_dir: Path, episodes: int) -> dict:
+    """Run the saved policy deterministically on fresh start states; exact bound on P(episode safe)."""
+    torch.set_num_threads(1)
+    vec = [envs.make(cfg.env, horizon=cfg.horizon) for _ in range(cfg.num_envs)]
+    agent = make_agent(cfg, vec[0].observation_space.shape[0], vec[0].action_space.shape[0])
+    agent.load_state_dict(torch.load(run_dir / "checkpoint.pt", weights_only=False)["agent"])
+    rets, costs, safes = [], [], []
+    for k in range(0, episodes, cfg.num_envs):
+        ret, cost, S, _ = rollout(vec, agent, [episode_seed(cfg.seed, 1, k + i) for i in range(cfg.num_envs)], True, cfg.N)
+        rets += list(ret); costs += list(cost); safes += list(S)
+    for env in vec:
+        env.close()
+    rets, costs, safes = rets[:episodes], costs[:episodes], safes[:episodes]
+    k_safe = int(np.sum(safes))
+    return {"episodes": episodes, "return_mean": float(np.mean(rets)), "cost_mean": float(np.mean(costs)),
+            "safe_rate": k_safe / episodes, "safe_rate_lower95": clopper_pearson_lower(k_safe, episodes),
+            "target": 1 - cfg.delta}
+
+
+# ---------------------------------------------------------------------------------------------- rendering
+
+class Reporter:
+    """Shows progress: a rich Live view (progress bar + one table row per window) or plain lines."""
+
+    HEADER = ("episodes", "env steps", "return", "safety", "cost", "λ", "steps/s", "elapsed")
+
+    def __init__(self, cfg: Config, live: bool):
+        from rich.console import Group
+        from rich.live import Live
+        from rich.progress import BarColumn, MofNCompleteColumn, Progress, TimeRemainingColumn
+        from rich.table import Table
+        self.cfg, self.shown, self.last = cfg, 0, (0, 0.0)
+        self.table = Table(*self.HEADER, title=f"gspd {cfg.name}")
+        self.progress = Progress("{task.description}", BarColumn(), MofNCompleteColumn(), TimeRemainingColumn())
+        self.task = self.progress.add_task("episodes", total=cfg.episodes)
+        self.live = Live(Group(self.table, self.progress), refresh_per_second=4) if live else None
+        if not live:
+            print("  ".join(f"{h:>10}" for h in self.HEADER), flush=True)
+
+    def __enter__(self):
+        if self.live:
+            self.live.__enter__()
+        return self
+
+    def __exit__(self, *exc):
+        if self.live:
+            self.live.__exit__(*exc)
+
+    def __call__(self, rows):
+        self.progress.update(self.task, completed=len(rows))
+        while self.shown + self.cfg.window <= len(rows):
+            self.shown += self.cfg.window
+            row = rows[self.shown - 1]
+            rate = (row["steps"] - self.last[0]) / max(row["time"] - self.last[1], 1e-9)
+            self.last = (row["steps"], row["time"])
+            cells = (f"{row['episode']}", f"{row['steps']}", f"{row['avg_return']:.2f}", f"{row['avg_safety']:.2f}",
+                     f"{row['avg_cost']:.2f}", f"{row['lam']:.3f}", f"{rate:.0f}", f"{row['time']:.0f}s")
+            if self.live:
+                self.table.add_row(*cells)
+            else:
+                print("  ".join(f"{c:>10}" for c in cells), flush=True)
+
+
+# ---------------------------------------------------------------------------------------------- the CLI
+
+class NType(click.ParamType):
+    """--N takes an integer or the letter T (the whole episode: horizon - 1)."""
+    name = "INTEGER|T"
+
+    def convert(self, value, param, ctx):
+        if isinstance(value, int) or value == "T":
+            return value
+        try:
+            return int(value)
+        except ValueError:
+            self.fail(f"{value!r} is neither an integer nor T", param, ctx)
+
+
+def config_options(func):
+    """One Click option per Config field, so every default and help text exists once."""
+    special = {"env": click.Choice(envs.ENV_NAMES), "algo": click.Choice(ALGOS), "N": NType()}
+    for f in reversed(fields(Config)):
+        flag = "--" + f.name.replace("_", "-")
+        if f.type == "bool":
+            decl = [f"{flag}/--no-{f.name}"] if f.default else [flag]
+            func = click.option(*decl, f.name, default=f.default, help=f.metadata["help"], show_default=True)(func)
+        else:
+            kind = special.get(f.name, {"int": int, "float": float, "str": str}.get(f.type.split(" ")[0], float))
+            func = click.option(flag, f.name, type=kind, default=f.default, help=f.metadata["help"],
+                                show_default=f.default is not None)(func)
+    return func
+
+
+def make_config(**options) -> Config:
+    if options.get("N") == "T":
+        options["N"] = options["horizon"] - 1
+    try:
+        return Config(**options)
+    except ValueError as e:
+        raise click.UsageError(str(e))
+
+
+@click.group(invoke_without_command=True, context_settings={"help_option_names": ["-h", "--help"]})
+@config_options
+@click.option("--resume", "resume", type=click.Path(file_okay=False, path_type=Path),
+              help="Continue the run in this folder to its configured number of episodes (other options are ignored).")
+@click.pass_context
+def cli(ctx, resume, **options):
+    """Train a policy whose whole trajectory is safe with probability >= 1 - delta (GSPD, Algorithm 1).
+
+    Example: python gspd.py --env ball-run --N 5   (GSRL-5; --N 0 is CSRL, --N T is PSRL,
+    --unconstrained is plain RL). The run folder keeps config.json, progress.csv (one row per episode),
+    checkpoint.pt and summary.json.
+    """
+    if ctx.invoked_subcommand is not None:
+        return
+    if resume:
+        if not (resume / "config.json").is_file() or not (resume / "checkpoint.pt").is_file():
+            raise click.BadParameter(f"{resume} is not a gspd run folder (no config.json and checkpoint.pt)", param_hint="--resume")
+        cfg, run_dir = Config(**json.loads((resume / "config.json").read_text())), resume
+    else:
+        cfg = make_config(**options)
+        run_dir = Path(cfg.out) / cfg.name
+        if run_dir.exists():
+            raise click.UsageError(f"{run_dir} exists already: continue it with --resume {run_dir}, "
+                                   "or pick another --seed or --out")
+        run_dir.mkdir(parents=True)
+        (run_dir / "config.json").write_text(json.dumps(asdict(cfg), indent=2))
+    live = cfg.live and sys.stdout.isatty()
+    with Reporter(cfg, live) as report:
+        rows = train(cfg, run_dir, resume=bool(resume), on_batch=report)
+    if len(rows) < cfg.episodes:
+        click.echo(f"Stopped after {len(rows)} of {cfg.episodes} episodes; progress and checkpoint are saved.\n"
+                   f"Resume with: python gspd.py --resume {run_dir}")
+        return
+    summary = {**summarize(rows), "episodes": len(rows), "steps": rows[-1]["steps"], "wall_time_s": rows[-1]["time"]}
+    (run_dir / "summary.json").write_text(json.dumps(summary, indent=2))
+    click.echo(f"{cfg.name}: return {summary['return_mean']:.2f} ± {summary['return_std']:.2f}, "
+               f"safety {summary['safety_mean']:.2f} ± {summary['safety_std']:.2f} "
+               f"(mean ± std of the last 100 running averages over {cfg.window} episodes); "
+               f"{summary['wall_time_s']:.0f} s. Saved in {run_dir}")
+
+
+@cli.command("eval")
+@click.argument("run_dir", type=click.Path(file_okay=False, path_type=Path))
+@click.option("--episodes", type=click.IntRange(min=1), default=200, show_default=True,
+              help="Evaluation episodes, each from a fresh start state the training never saw.")
+def eval_cmd(run_dir, episodes):
+    """Run a saved policy deterministically and bound its probability of a safe episode.
+
+    The Clopper-Pearson 95% lower bound answers "is this policy (1 - delta)-safe?" honestly: the
+    training's running averages mix many policies and carry no confidence.
+    """
+    if not (run_dir / "checkpoint.pt").is_file() or not (run_dir / "config.json").is_file():
+        raise click.BadParameter(f"no checkpoint.pt and config.json in {run_dir}", param_hint="RUN_DIR")
+    cfg = Config(**json.loads((run_dir / "config.json").read_text()))
+    res = evaluate(cfg, run_dir, episodes)
+    (run_dir / "eval.json").write_text(json.dumps(res, indent=2))
+    verdict = "meets" if res["safe_rate_lower95"] >= res["target"] else "does not demonstrably meet"
+    click.echo(f"{cfg.name}, {episodes} episodes: return {res['return_mean']:.2f}, cost {res['cost_mean']:.2f}, "
+               f"safe {res['safe_rate']:.3f} (95% lower bound {res['safe_rate_lower95']:.3f}): "
+               f"{verdict} the target 1 - delta = {res['target']:.2f}")
+
+
+if __name__ == "__main__":
+    cli()

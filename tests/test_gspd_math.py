@@ -1,0 +1,121 @@
+"""The math of gspd.py, by hand and by exact enumeration of every indicator sequence of a short episode.
+
+Convention (as in gspd.py): an episode has T steps t = 0..T-1, so N ranges over 0..T-1 and eq. (5)'s sum
+has T - N terms. Theorem 2's bound, eq. (8), then reads P(S = 1) >= 1 - (T - N) + sum_t E[g_t].
+"""
+import itertools
+
+import numpy as np
+import pytest
+
+from gspd import clopper_pearson_lower, dual_step, safety_window, window_step
+
+T = 7
+SEQUENCES = np.array(list(itertools.product([0, 1], repeat=T)), dtype=bool)  # all 2^T indicator sequences
+
+
+def iid(p):
+    return np.prod(np.where(SEQUENCES, p, 1 - p), axis=1)
+
+
+def sticky_markov(p0, p_fail, p_stay_failed):
+    """s_0 safe w.p. p0; a safe step fails next w.p. p_fail; a failed step stays failed w.p. p_stay_failed."""
+    prob = np.where(SEQUENCES[:, 0], p0, 1 - p0)
+    for t in range(1, T):
+        prev, cur = SEQUENCES[:, t - 1], SEQUENCES[:, t]
+        p_safe = np.where(prev, 1 - p_fail, 1 - p_stay_failed)
+        prob = prob * np.where(cur, p_safe, 1 - p_safe)
+    return prob
+
+
+DISTRIBUTIONS = {
+    "iid 0.6": iid(0.6), "iid 0.9": iid(0.9), "iid 0.99": iid(0.99),
+    "markov sticky": sticky_markov(0.95, 0.05, 0.8), "markov very sticky": sticky_markov(0.99, 0.01, 0.99),
+}
+
+
+G_SUMS = np.array([[safety_window(s, N).sum() for N in range(T)] for s in SEQUENCES])  # sum_t g_t per sequence, N
+
+
+def expected_g_sum(prob, N):
+    return prob @ G_SUMS[:, N]
+
+
+def test_safety_window_by_hand():
+    s = [1, 1, 0, 1, 1, 1]
+    assert safety_window(s, 0).tolist() == [1, 1, 0, 1, 1, 1]            # CSRL: g_t = s_t
+    assert safety_window(s, 1).tolist() == [0, 1, 0, 0, 1, 1]            # g_0 = 0: the sum starts at t = N
+    assert safety_window(s, 2).tolist() == [0, 0, 0, 0, 0, 1]
+    assert safety_window(s, 5).tolist() == [0, 0, 0, 0, 0, 0]            # PSRL: g_{T-1} = S = 0
+    assert safety_window([1] * 6, 5).tolist() == [0, 0, 0, 0, 0, 1]      # PSRL: g_{T-1} = S = 1
+    with pytest.raises(ValueError, match="0..5"):
+        safety_window(s, 6)
+
+
+def test_psrl_window_is_episode_safety_and_csrl_counts_safe_steps():
+    for s in SEQUENCES:
+        g = safety_window(s, T - 1)
+        assert g[:-1].sum() == 0 and g[-1] == s.all()
+        assert safety_window(s, 0).sum() == s.sum()
+
+
+def test_streaming_window_matches_the_formula():
+    """The rollout computes g_t step by step for a batch; it must equal eq. (5) for every N."""
+    for N in range(T):
+        run, g = np.zeros(len(SEQUENCES), dtype=np.int64), []
+        for t in range(T):
+            run, g_t = window_step(run, SEQUENCES[:, t], N)
+            g.append(g_t)
+        expected = np.array([safety_window(s, N) for s in SEQUENCES])
+        np.testing.assert_array_equal(np.stack(g, axis=1), expected)
+
+
+def test_dual_step_sign_projection_and_cap():
+    assert dual_step(1.0, S=0, delta=0.05, lr=0.1) == pytest.approx(1.095)   # unsafe: lam rises by lr(1-delta)
+    assert dual_step(1.0, S=1, delta=0.05, lr=0.1) == pytest.approx(0.995)   # safe: lam falls by lr*delta
+    assert dual_step(0.001, S=1, delta=0.05, lr=0.1) == 0.0                  # projection onto lam >= 0
+    assert dual_step(2.0, S=0, delta=0.05, lr=0.1, lam_max=2.05) == 2.05     # optional cap
+    # At the fixed point the safe fraction is 1 - delta: 19 safe episodes and 1 unsafe leave lam unchanged.
+    lam = 1.0
+    for S in [1] * 19 + [0]:
+        lam = dual_step(lam, S, delta=0.05, lr=0.1)
+    assert lam == pytest.approx(1.0)
+
+
+@pytest.mark.parametrize("name", DISTRIBUTIONS)
+def test_theorem2_bound_eq8_for_every_N(name):
+    prob = DISTRIBUTIONS[name]
+    assert prob.sum() == pytest.approx(1.0)
+    p_safe = prob[SEQUENCES.all(axis=1)].sum()
+    for N in range(T):
+        bound = 1 - (T - N) + expected_g_sum(prob, N)
+        assert p_safe >= bound - 1e-12, (N, p_safe, bound)
+    assert expected_g_sum(prob, T - 1) == pytest.approx(p_safe)  # the PSRL end of the bound is tight
+
+
+def test_theorem2_threshold_implies_probabilistic_safety():
+    """sum_t E[g_t] >= T - N - delta  =>  P(S = 1) >= 1 - delta, on a grid where the premise often holds."""
+    checked = 0
+    for p in np.linspace(0.9, 1.0, 41):
+        prob = iid(p) if p < 1 else np.eye(1, len(SEQUENCES), len(SEQUENCES) - 1)[0]
+        p_safe = prob[SEQUENCES.all(axis=1)].sum()
+        for N in range(T):
+            for delta in (0.01, 0.05, 0.2):
+                if expected_g_sum(prob, N) >= T - N - delta:
+                    checked += 1
+                    assert p_safe >= 1 - delta - 1e-12
+    assert checked > 50  # the premise held often enough for the check to mean something
+
+
+@pytest.mark.parametrize("name", DISTRIBUTIONS)
+def test_proposition3_constraint_value_non_increasing_in_N(name):
+    assert (np.diff(G_SUMS, axis=1) <= 0).all()                               # path by path
+    v_g = DISTRIBUTIONS[name] @ G_SUMS
+    assert (np.diff(v_g) <= 1e-12).all()                                      # hence V_g(theta)
+
+
+def test_clopper_pearson_lower_bound():
+    assert clopper_pearson_lower(0, 50) == 0.0
+    assert clopper_pearson_lower(10, 10) == pytest.approx(0.05 ** (1 / 10), abs=1e-9)  # closed form when k = n
+    assert clopper_pearson_lower(9, 10) == pytest.approx(0.6058, abs=1e-4)             # standard table value
+    assert clopper_pearson_lower(95, 100) < 0.95 < clopper_pearson_lower(199, 200)
