@@ -1,0 +1,24 @@
+"""Hand-written RL agents for gspd; both train on r + λ·g, formed with the λ passed to update()."""
+
+from __future__ import annotations
+
+from typing import Protocol
+
+import numpy as np
+
+from .ppo import PPO, PPOConfig
+
+
+class Agent(Protocol):
+    """What gspd.py calls; every array is batched over num_envs (type hints only, no base class)."""
+
+    def act(self, obs: np.ndarray, deterministic: bool = False) -> np.ndarray: ...
+    def store(self, obs: np.ndarray, action: np.ndarray, reward: np.ndarray, g: np.ndarray,
+              terminated: np.ndarray, truncated: np.ndarray, next_obs: np.ndarray) -> None: ...
+    def ready(self) -> bool: ...
+    def update(self, lam: float) -> dict[str, float]: ...
+    def state_dict(self) -> dict: ...
+    def load_state_dict(self, d: dict) -> None: ...
+
+
+__all__ = ["Agent", "PPO", "PPOConfig"]

@@ -1,0 +1,279 @@
+"""PPO with the clipped surrogate (Schulman et al., 2017), CleanRL's details, Spinning Up's time limits.
+
+Policy π_θ(a|s) = N(μ_θ(s), diag σ²) with σ a free parameter (state-independent). One update uses a
+rollout of `rollout_steps` steps from each of `num_envs` envs; s'_t is the TRUE next observation.
+
+    training reward  r̃_t = (r_t + λ·g_t) / σ_G       λ: the value passed to update(), formed now
+                                                       σ_G: running std of discounted returns
+    TD error         δ_t = r̃_t + γ·(1 − term_t)·V(s'_t) − V(s_t)
+                     (a truncation keeps the bootstrap V(s'_t): the time limit is not part of the task)
+    GAE              Â_t = δ_t + γ·λ_GAE·(1 − done_t)·Â_{t+1},   done_t = term_t or trunc_t
+    value target     R_t = Â_t + V(s_t)
+    ratio            ρ_t = π_θ(a_t|s_t) / π_old(a_t|s_t)
+    loss             −E[min(ρ_t Â_t, clip(ρ_t, 1−ε, 1+ε) Â_t)] + c_v·½E[(V_θ(s_t) − R_t)²] − c_e·E[H(π_θ)]
+"""
+
+from __future__ import annotations
+
+import copy
+from dataclasses import dataclass, field
+
+import numpy as np
+import torch
+from torch import nn
+
+
+@dataclass(frozen=True)
+class PPOConfig:
+    rollout_steps: int = field(default=200, metadata={"help": "steps per env per update; a multiple of the horizon puts updates on episode ends"})
+    gamma: float = field(default=0.99, metadata={"help": "discount factor γ"})
+    gae_lambda: float = field(default=0.95, metadata={"help": "GAE trace parameter λ_GAE"})
+    clip_coef: float = field(default=0.2, metadata={"help": "surrogate clipping range ε"})
+    update_epochs: int = field(default=10, metadata={"help": "passes over each rollout"})
+    num_minibatches: int = field(default=8, metadata={"help": "minibatches per pass (8 envs x 200 steps -> 200 samples each)"})
+    lr: float = field(default=3e-4, metadata={"help": "Adam learning rate"})
+    adam_eps: float = field(default=1e-5, metadata={"help": "Adam epsilon"})
+    anneal_lr: bool = field(default=False, metadata={"help": "decay the learning rate linearly to 0 over total_updates"})
+    total_updates: int = field(default=0, metadata={"help": "number of updates the decay spans (needed with anneal_lr)"})
+    max_grad_norm: float = field(default=0.5, metadata={"help": "global gradient-norm clip"})
+    ent_coef: float = field(default=0.0, metadata={"help": "entropy bonus coefficient c_e"})
+    vf_coef: float = field(default=0.5, metadata={"help": "value-loss coefficient c_v"})
+    hidden: int = field(default=64, metadata={"help": "width of the two tanh layers of actor and critic"})
+    obs_clip: float = field(default=10.0, metadata={"help": "normalised observations are clipped to ±obs_clip"})
+    scale_reward: bool = field(default=True, metadata={"help": "divide the training reward by a running std of discounted returns"})
+
+
+# ---- pure helpers -------------------------------------------------------------------------------
+
+def gae(rewards: torch.Tensor, values: torch.Tensor, next_values: torch.Tensor,
+        terminated: torch.Tensor, truncated: torch.Tensor, gamma: float, lam: float) -> torch.Tensor:
+    """Advantages Â_t for (T, num_envs) tensors; next_values[t] = V(s'_t) of the true next obs."""
+    # Only a termination zeroes the bootstrap; any episode end (also a truncation) cuts the trace,
+    # because Â_{t+1} then belongs to the next episode of that env.
+    deltas = rewards + gamma * (~terminated).float() * next_values - values
+    not_done = (~(terminated | truncated)).float()
+    advantages = torch.zeros_like(rewards)
+    running = torch.zeros_like(rewards[0])
+    for t in reversed(range(rewards.shape[0])):
+        running = deltas[t] + gamma * lam * not_done[t] * running
+        advantages[t] = running
+    return advantages
+
+
+def discounted_returns(rewards: np.ndarray, done: np.ndarray, gamma: float) -> np.ndarray:
+    """G_t = γ·G_{t−1} + r_t from each episode's start, per env ((T, num_envs) arrays): the quantity
+    whose spread sets the reward scale (the statistic gymnasium's NormalizeReward tracks)."""
+    out = np.zeros_like(rewards)
+    running = np.zeros_like(rewards[0])
+    for t in range(rewards.shape[0]):
+        running = gamma * running + rewards[t]
+        out[t] = running
+        running = np.where(done[t], 0.0, running)
+    return out
+
+
+class RunningMeanStd:
+    """Mean and variance of all samples seen so far (Chan et al.'s pairwise merge), in float64."""
+
+    def __init__(self, shape: tuple[int, ...] = ()):
+        self.mean, self.var, self.count = np.zeros(shape), np.ones(shape), 1e-4
+
+    def update(self, x: np.ndarray) -> None:  # x: (n, *shape)
+        n, b_mean, b_var = x.shape[0], x.mean(axis=0), x.var(axis=0)
+        delta, total = b_mean - self.mean, self.count + n
+        self.mean = self.mean + delta * n / total
+        self.var = (self.var * self.count + b_var * n + delta**2 * self.count * n / total) / total
+        self.count = total
+
+    def state_dict(self) -> dict:
+        return {"mean": self.mean.copy(), "var": self.var.copy(), "count": self.count}
+
+    def load_state_dict(self, d: dict) -> None:
+        self.mean, self.var, self.count = d["mean"].copy(), d["var"].copy(), d["count"]
+
+
+# ---- networks -----------------------------------------------------------------------------------
+
+def _layer(n_in: int, n_out: int, gain: float = float(np.sqrt(2))) -> nn.Linear:
+    layer = nn.Linear(n_in, n_out)
+    nn.init.orthogonal_(layer.weight, gain)
+    nn.init.zeros_(layer.bias)
+    return layer
+
+
+def _mlp(n_in: int, hidden: int, n_out: int, out_gain: float) -> nn.Sequential:
+    return nn.Sequential(_layer(n_in, hidden), nn.Tanh(), _layer(hidden, hidden), nn.Tanh(),
+                         _layer(hidden, n_out, out_gain))
+
+
+class Actor(nn.Module):
+    def __init__(self, obs_dim: int, act_dim: int, hidden: int):
+        super().__init__()
+        self.mean = _mlp(obs_dim, hidden, act_dim, out_gain=0.01)  # small gain: initial actions ≈ 0
+        self.log_std = nn.Parameter(torch.zeros(act_dim))         # σ = 1 at the start, as CleanRL
+
+    def dist(self, obs: torch.Tensor) -> torch.distributions.Normal:
+        return torch.distributions.Normal(self.mean(obs), self.log_std.exp(), validate_args=False)
+
+
+# ---- rollout buffer -----------------------------------------------------------------------------
+
+class RolloutBuffer:
+    """One rollout, preallocated; raw observations, so they are normalised with the stats of update time
+    (which are the stats the rollout was acted with: they only change at the end of update())."""
+
+    FIELDS = ("obs", "actions", "rewards", "g", "terminated", "truncated", "next_obs")
+
+    def __init__(self, steps: int, num_envs: int, obs_dim: int, act_dim: int):
+        T, E = steps, num_envs
+        self.obs = np.zeros((T, E, obs_dim), np.float32)       # s_t
+        self.actions = np.zeros((T, E, act_dim), np.float32)   # unclipped Gaussian samples a_t
+        self.rewards = np.zeros((T, E), np.float32)            # task reward r_t
+        self.g = np.zeros((T, E), np.float32)                  # window product g_t ∈ {0, 1}
+        self.terminated = np.zeros((T, E), bool)               # episode ended inside the task
+        self.truncated = np.zeros((T, E), bool)                # episode cut by the time limit
+        self.next_obs = np.zeros((T, E, obs_dim), np.float32)  # true s'_t, before any reset
+        self.t = 0
+
+    def add(self, *row: np.ndarray) -> None:
+        for name, value in zip(self.FIELDS, row):
+            getattr(self, name)[self.t] = value
+        self.t += 1
+
+    def full(self) -> bool:
+        return self.t == self.obs.shape[0]
+
+    def state_dict(self) -> dict:  # only the filled part: a checkpoint may fall inside a rollout
+        return {"t": self.t, **{name: getattr(self, name)[: self.t].copy() for name in self.FIELDS}}
+
+    def load_state_dict(self, d: dict) -> None:
+        self.t = d["t"]
+        for name in self.FIELDS:
+            getattr(self, name)[: self.t] = d[name]
+
+
+# ---- agent --------------------------------------------------------------------------------------
+
+class PPO:
+    def __init__(self, obs_dim: int, act_dim: int, num_envs: int, cfg: PPOConfig = PPOConfig(), seed: int = 0):
+        self.cfg = cfg
+        with torch.random.fork_rng(devices=[]):  # seeded init without touching the global RNG
+            torch.manual_seed(seed)
+            self.actor = Actor(obs_dim, act_dim, cfg.hidden)
+            self.critic = _mlp(obs_dim, cfg.hidden, 1, out_gain=1.0)
+        self.optimizer = torch.optim.Adam([*self.actor.parameters(), *self.critic.parameters()],
+                                          lr=cfg.lr, eps=cfg.adam_eps, foreach=True)  # ~10% faster on CPU
+        self.gen = torch.Generator().manual_seed(seed)  # action noise and minibatch shuffling
+        self.obs_rms = RunningMeanStd((obs_dim,))
+        self.ret_rms = RunningMeanStd()
+        self.buffer = RolloutBuffer(cfg.rollout_steps, num_envs, obs_dim, act_dim)
+        self.updates = 0
+        self._sampled: np.ndarray | None = None  # the last unclipped sample, for store()
+
+    def _normalise(self, obs: np.ndarray) -> torch.Tensor:
+        z = (obs - self.obs_rms.mean) / np.sqrt(self.obs_rms.var + 1e-8)
+        return torch.as_tensor(np.clip(z, -self.cfg.obs_clip, self.cfg.obs_clip), dtype=torch.float32)
+
+    def act(self, obs: np.ndarray, deterministic: bool = False) -> np.ndarray:
+        with torch.inference_mode():
+            dist = self.actor.dist(self._normalise(obs))
+            if deterministic:
+                return dist.mean.clamp(-1.0, 1.0).numpy()
+            sample = dist.mean + dist.stddev * torch.randn(dist.mean.shape, generator=self.gen)
+        self._sampled = sample.numpy()
+        return np.clip(self._sampled, -1.0, 1.0)
+
+    def store(self, obs, action, reward, g, terminated, truncated, next_obs) -> None:
+        # The ratio needs the density of the sample actually drawn; the env received its clipped copy.
+        assert self._sampled is not None and np.array_equal(np.clip(self._sampled, -1.0, 1.0), action), \
+            "store() must follow the stochastic act() that produced `action`"
+        self.buffer.add(obs, self._sampled, reward, g, terminated, truncated, next_obs)
+        self._sampled = None
+
+    def ready(self) -> bool:
+        return self.buffer.full()
+
+    def update(self, lam: float) -> dict[str, float]:
+        cfg, buf = self.cfg, self.buffer
+        if cfg.anneal_lr:
+            for group in self.optimizer.param_groups:
+                group["lr"] = cfg.lr * max(0.0, 1.0 - self.updates / cfg.total_updates)
+
+        # Training reward with the λ of this moment; then rescaled so the critic sees O(1) targets
+        # (returns here span 0..3000 as λ grows). One global scale keeps the advantages' ranking intact.
+        rewards = buf.rewards + np.float32(lam) * buf.g
+        if cfg.scale_reward:
+            done = buf.terminated | buf.truncated
+            self.ret_rms.update(discounted_returns(rewards, done, cfg.gamma).reshape(-1))
+            rewards = rewards / np.float32(np.sqrt(self.ret_rms.var + 1e-8))
+
+        # Old log-probs and values come from the networks as they were during the rollout (unchanged
+        # since, and so is the normaliser), so computing them now, batched, equals storing them at act().
+        obs, next_obs = self._normalise(buf.obs), self._normalise(buf.next_obs)
+        actions = torch.as_tensor(buf.actions)
+        with torch.no_grad():
+            values = self.critic(obs).squeeze(-1)
+            next_values = self.critic(next_obs).squeeze(-1)
+            old_logp = self.actor.dist(obs).log_prob(actions).sum(-1)
+            advantages = gae(torch.as_tensor(rewards), values, next_values, torch.as_tensor(buf.terminated),
+                             torch.as_tensor(buf.truncated), cfg.gamma, cfg.gae_lambda)
+            returns = advantages + values
+
+        b_obs, b_actions = obs.flatten(0, 1), actions.flatten(0, 1)
+        b_logp, b_adv, b_returns = old_logp.flatten(), advantages.flatten(), returns.flatten()
+        n = b_obs.shape[0]
+        totals = {"policy_loss": 0.0, "value_loss": 0.0, "entropy": 0.0, "approx_kl": 0.0, "clip_frac": 0.0}
+        for _ in range(cfg.update_epochs):
+            for mb in torch.randperm(n, generator=self.gen).chunk(cfg.num_minibatches):
+                dist = self.actor.dist(b_obs[mb])
+                logratio = dist.log_prob(b_actions[mb]).sum(-1) - b_logp[mb]
+                ratio = logratio.exp()
+                mb_adv = (b_adv[mb] - b_adv[mb].mean()) / (b_adv[mb].std() + 1e-8)
+                policy_loss = torch.max(-mb_adv * ratio,
+                                        -mb_adv * ratio.clamp(1 - cfg.clip_coef, 1 + cfg.clip_coef)).mean()
+                value_loss = 0.5 * (self.critic(b_obs[mb]).squeeze(-1) - b_returns[mb]).pow(2).mean()
+                entropy = dist.entropy().sum(-1).mean()
+                loss = policy_loss + cfg.vf_coef * value_loss - cfg.ent_coef * entropy
+
+                self.optimizer.zero_grad()
+                loss.backward()
+                nn.utils.clip_grad_norm_([*self.actor.parameters(), *self.critic.parameters()], cfg.max_grad_norm)
+                self.optimizer.step()
+
+                with torch.no_grad():
+                    totals["policy_loss"] += policy_loss.item()
+                    totals["value_loss"] += value_loss.item()
+                    totals["entropy"] += entropy.item()
+                    totals["approx_kl"] += ((ratio - 1) - logratio).mean().item()  # low-variance KL estimator
+                    totals["clip_frac"] += ((ratio - 1).abs() > cfg.clip_coef).float().mean().item()
+
+        stats = {k: v / (cfg.update_epochs * cfg.num_minibatches) for k, v in totals.items()}
+        var_returns = b_returns.var().item()
+        stats["explained_var"] = float("nan") if var_returns == 0 else \
+            1.0 - (b_returns - values.flatten()).var().item() / var_returns
+        stats["reward_scale"] = float(np.sqrt(self.ret_rms.var)) if cfg.scale_reward else 1.0
+
+        # The normaliser moves only now, between rollouts: the next rollout is acted and trained with one set.
+        self.obs_rms.update(buf.obs.reshape(-1, buf.obs.shape[-1]))
+        buf.t = 0
+        self.updates += 1
+        return stats
+
+    def state_dict(self) -> dict:
+        return copy.deepcopy({
+            "actor": self.actor.state_dict(), "critic": self.critic.state_dict(),
+            "optimizer": self.optimizer.state_dict(), "obs_rms": self.obs_rms.state_dict(),
+            "ret_rms": self.ret_rms.state_dict(), "gen": self.gen.get_state(), "updates": self.updates,
+            "buffer": self.buffer.state_dict(),
+        })
+
+    def load_state_dict(self, d: dict) -> None:
+        d = copy.deepcopy(d)
+        self.actor.load_state_dict(d["actor"])
+        self.critic.load_state_dict(d["critic"])
+        self.optimizer.load_state_dict(d["optimizer"])
+        self.obs_rms.load_state_dict(d["obs_rms"])
+        self.ret_rms.load_state_dict(d["ret_rms"])
+        self.gen.set_state(d["gen"])
+        self.updates = d["updates"]
+        self.buffer.load_state_dict(d["buffer"])
