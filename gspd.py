@@ -60,6 +60,7 @@ class Config:
     lam_max: float | None = field(default=None, metadata={"help": "Optional cap on lam, so a run that cannot be made safe does not blow up [default: no cap]."})
     # agent
     algo: str | None = field(default=None, metadata={"help": "RL-Algo of Algorithm 1 [default: ppo, td3 on car-reach, as in the paper]."})
+    agent_opt: tuple[str, ...] = field(default=(), metadata={"help": "Agent hyper-parameter as NAME=VALUE, repeatable, e.g. --agent-opt hidden=64 (the fields of PPOConfig / TD3Config in agents/)."})
 
     def __post_init__(self):
         """Check every field once; the CLI turns these errors into exit code 2."""
@@ -77,6 +78,20 @@ class Config:
         need(self.lam_max is None or self.lam_max >= self.lam0, f"lam_max must be >= lam0 ({self.lam0}); got {self.lam_max}")
         if self.algo is None:  # resolve the paper's default once, so config.json records what ran
             object.__setattr__(self, "algo", "td3" if self.env == "car-reach" else "ppo")
+        object.__setattr__(self, "agent_opt", tuple(self.agent_opt))  # JSON gives a list back
+        self.agent_config()
+
+    def agent_config(self) -> PPOConfig | TD3Config:
+        """The agent's hyper-parameters: its defaults, PPO's rollout set to one episode, then --agent-opt."""
+        kind = PPOConfig if self.algo == "ppo" else TD3Config
+        types = {f.name: type(f.default) for f in fields(kind)}
+        opts = {"rollout_steps": self.horizon} if kind is PPOConfig else {}  # updates fall on episode boundaries
+        for opt in self.agent_opt:
+            key, _, value = opt.partition("=")
+            if key not in types:
+                raise ValueError(f"agent-opt {key!r} is not a {kind.__name__} field; valid: {', '.join(types)}")
+            opts[key] = value.lower() in ("1", "true", "yes") if types[key] is bool else types[key](value)
+        return kind(**opts)
 
     @property
     def name(self) -> str:
@@ -159,9 +174,7 @@ CHECKPOINT_EVERY = 500  # episodes; also at the end and on Ctrl-C. Resume drops 
 
 
 def make_agent(cfg: Config, obs_dim: int, act_dim: int):
-    if cfg.algo == "ppo":  # one update per batch of episodes, so checkpoints fall on empty rollout buffers
-        return PPO(obs_dim, act_dim, cfg.num_envs, PPOConfig(rollout_steps=cfg.horizon), seed=cfg.seed)
-    return TD3(obs_dim, act_dim, cfg.num_envs, TD3Config(), seed=cfg.seed)
+    return (PPO if cfg.algo == "ppo" else TD3)(obs_dim, act_dim, cfg.num_envs, cfg.agent_config(), seed=cfg.seed)
 
 
 def rollout(vec, agent, seeds: list[int], deterministic: bool, N: int, learn=None):
@@ -367,7 +380,9 @@ def config_options(func):
     special = {"env": click.Choice(envs.ENV_NAMES), "algo": click.Choice(ALGOS), "N": NType()}
     for f in reversed(fields(Config)):
         flag = "--" + f.name.replace("_", "-")
-        if f.type == "bool":
+        if f.type.startswith("tuple"):
+            func = click.option(flag, f.name, multiple=True, metavar="NAME=VALUE", help=f.metadata["help"])(func)
+        elif f.type == "bool":
             decl = [f"{flag}/--no-{f.name}"] if f.default else [flag]
             func = click.option(*decl, f.name, default=f.default, help=f.metadata["help"], show_default=True)(func)
         else:
