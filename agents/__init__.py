@@ -7,6 +7,7 @@ from typing import Protocol
 import numpy as np
 
 from .ppo import PPO, PPOConfig
+from .td3 import TD3, TD3Config
 
 
 class Agent(Protocol):
@@ -21,4 +22,4 @@ class Agent(Protocol):
     def load_state_dict(self, d: dict) -> None: ...
 
 
-__all__ = ["Agent", "PPO", "PPOConfig"]
+__all__ = ["Agent", "PPO", "PPOConfig", "TD3", "TD3Config"]

@@ -162,7 +162,7 @@ class PPO:
             self.actor = Actor(obs_dim, act_dim, cfg.hidden)
             self.critic = _mlp(obs_dim, cfg.hidden, 1, out_gain=1.0)
         self.optimizer = torch.optim.Adam([*self.actor.parameters(), *self.critic.parameters()],
-                                          lr=cfg.lr, eps=cfg.adam_eps, foreach=True)  # ~10% faster on CPU
+                                          lr=cfg.lr, eps=cfg.adam_eps, fused=True)
         self.gen = torch.Generator().manual_seed(seed)  # action noise and minibatch shuffling
         self.obs_rms = RunningMeanStd((obs_dim,))
         self.ret_rms = RunningMeanStd()

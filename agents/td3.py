@@ -1,0 +1,213 @@
+"""TD3: twin delayed deep deterministic policy gradient (Fujimoto et al., 2018), following the author's
+algorithm step by step. Actions live in [-1, 1], so every noise scale is in action units.
+
+    training reward  r̃ = r + λ·g         λ: the value passed to update(), so each replayed transition
+                                           is scored with today's λ, not the one it was collected under
+    target action    ã = clip(μ'(s') + clip(ε, −c, c), −1, 1),  ε ~ N(0, σ̃²)    target policy smoothing
+    critic target    y = r̃ + γ·(1 − term)·min(Q'_1(s', ã), Q'_2(s', ã))        clipped double Q
+                     (only a termination zeroes the bootstrap; a time-limit truncation does not)
+    critic loss      E[(Q_1(s, a) − y)²] + E[(Q_2(s, a) − y)²]
+    actor loss       −E[Q_1(s, μ(s))], every `policy_delay` critic steps, followed by
+    target nets      θ' ← τ·θ + (1 − τ)·θ'
+    behaviour        a = clip(μ(s) + N(0, σ²), −1, 1), uniform in [-1, 1] for the first warmup_steps
+
+No observation normaliser, as in the author's code: with a replay buffer, a moving normaliser would
+silently change the meaning of every stored transition.
+"""
+
+from __future__ import annotations
+
+import copy
+from dataclasses import dataclass, field
+
+import numpy as np
+import torch
+import torch.nn.functional as F
+from torch import nn
+
+
+@dataclass(frozen=True)
+class TD3Config:
+    hidden: int = field(default=256, metadata={"help": "width of the two ReLU layers of actor and critics"})
+    batch_size: int = field(default=256, metadata={"help": "transitions per gradient step"})
+    lr: float = field(default=3e-4, metadata={"help": "Adam learning rate of actor and critics"})
+    gamma: float = field(default=0.99, metadata={"help": "discount factor γ"})
+    tau: float = field(default=0.005, metadata={"help": "target-network averaging rate τ"})
+    policy_noise: float = field(default=0.2, metadata={"help": "std σ̃ of the target-smoothing noise"})
+    noise_clip: float = field(default=0.5, metadata={"help": "target-smoothing noise clipped to ±noise_clip"})
+    policy_delay: int = field(default=2, metadata={"help": "critic steps per actor and target step"})
+    expl_noise: float = field(default=0.1, metadata={"help": "std σ of the Gaussian exploration noise"})
+    warmup_steps: int = field(default=10_000, metadata={"help": "transitions collected with uniform random actions before learning"})
+    buffer_size: int = field(default=1_000_000, metadata={"help": "replay capacity in transitions (oldest overwritten)"})
+    updates_per_step: float = field(default=1.0, metadata={"help": "gradient steps per stored transition"})
+
+
+# ---- networks -----------------------------------------------------------------------------------
+
+def _mlp(n_in: int, hidden: int, n_out: int) -> nn.Sequential:
+    return nn.Sequential(nn.Linear(n_in, hidden), nn.ReLU(), nn.Linear(hidden, hidden), nn.ReLU(),
+                         nn.Linear(hidden, n_out))
+
+
+class TwinCritic(nn.Module):
+    """Q_1 and Q_2, two independent networks stored as one stack: each layer multiplies a (2, B, ·)
+    batch by (2, ·, ·) weights, half the small ops of two separate MLPs (op overhead dominates on CPU)."""
+
+    def __init__(self, obs_dim: int, act_dim: int, hidden: int):
+        super().__init__()
+        sizes = [obs_dim + act_dim, hidden, hidden, 1]
+        self.weights, self.biases = nn.ParameterList(), nn.ParameterList()
+        for n_in, n_out in zip(sizes[:-1], sizes[1:]):
+            bound = n_in**-0.5  # the distribution of nn.Linear's default init
+            self.weights.append(nn.Parameter(torch.empty(2, n_in, n_out).uniform_(-bound, bound)))
+            self.biases.append(nn.Parameter(torch.empty(2, 1, n_out).uniform_(-bound, bound)))
+
+    def forward(self, obs: torch.Tensor, action: torch.Tensor) -> torch.Tensor:  # -> (2, B): Q_1, Q_2
+        x = torch.cat([obs, action], dim=-1).expand(2, -1, -1)
+        for i, (w, b) in enumerate(zip(self.weights, self.biases)):
+            x = torch.baddbmm(b, x, w)
+            x = x.relu() if i < len(self.weights) - 1 else x
+        return x.squeeze(-1)
+
+
+# ---- replay buffer ------------------------------------------------------------------------------
+
+class ReplayBuffer:
+    """Float32 ring buffer; r and g kept apart so the training reward can be formed at sampling time."""
+
+    FIELDS = ("obs", "actions", "rewards", "g", "terminated", "next_obs")
+
+    def __init__(self, capacity: int, obs_dim: int, act_dim: int):
+        self.obs = np.zeros((capacity, obs_dim), np.float32)       # s
+        self.actions = np.zeros((capacity, act_dim), np.float32)   # a, as sent to the env
+        self.rewards = np.zeros(capacity, np.float32)              # task reward r
+        self.g = np.zeros(capacity, np.float32)                    # window product g ∈ {0, 1}
+        self.terminated = np.zeros(capacity, np.float32)           # 1 only at a termination, never a truncation
+        self.next_obs = np.zeros((capacity, obs_dim), np.float32)  # true s', before any reset
+        self.capacity, self.ptr, self.size = capacity, 0, 0
+
+    def add(self, *rows: np.ndarray) -> None:  # each row batched over envs
+        idx = (self.ptr + np.arange(len(rows[0]))) % self.capacity
+        for name, value in zip(self.FIELDS, rows):
+            getattr(self, name)[idx] = value
+        self.ptr = int(idx[-1] + 1) % self.capacity
+        self.size = min(self.size + len(idx), self.capacity)
+
+    def sample(self, idx: np.ndarray) -> list[torch.Tensor]:
+        return [torch.as_tensor(getattr(self, name)[idx]) for name in self.FIELDS]
+
+    def state_dict(self) -> dict:  # only the filled part
+        return {"ptr": self.ptr, "size": self.size,
+                **{name: getattr(self, name)[: self.size].copy() for name in self.FIELDS}}
+
+    def load_state_dict(self, d: dict) -> None:
+        self.ptr, self.size = d["ptr"], d["size"]
+        for name in self.FIELDS:
+            getattr(self, name)[: self.size] = d[name]
+
+
+# ---- agent --------------------------------------------------------------------------------------
+
+class TD3:
+    def __init__(self, obs_dim: int, act_dim: int, num_envs: int, cfg: TD3Config = TD3Config(), seed: int = 0):
+        self.cfg, self.act_dim = cfg, act_dim
+        with torch.random.fork_rng(devices=[]):  # seeded init without touching the global RNG
+            torch.manual_seed(seed)
+            self.actor = nn.Sequential(_mlp(obs_dim, cfg.hidden, act_dim), nn.Tanh())
+            self.critic = TwinCritic(obs_dim, act_dim, cfg.hidden)
+        self.actor_target, self.critic_target = copy.deepcopy(self.actor), copy.deepcopy(self.critic)
+        self.actor_opt = torch.optim.Adam(self.actor.parameters(), lr=cfg.lr, fused=True)
+        self.critic_opt = torch.optim.Adam(self.critic.parameters(), lr=cfg.lr, fused=True)
+        self.rng = np.random.default_rng(seed)          # warm-up actions, exploration noise, minibatches
+        self.gen = torch.Generator().manual_seed(seed)  # target-smoothing noise
+        self.buffer = ReplayBuffer(cfg.buffer_size, obs_dim, act_dim)
+        self.stored = 0      # transitions stored so far (keeps counting past the capacity)
+        self.credit = 0.0    # gradient steps owed: updates_per_step × transitions since the last update
+        self.critic_steps = 0
+        self.last_stats = {"critic_loss": float("nan"), "actor_loss": float("nan"), "q": float("nan")}
+
+    def act(self, obs: np.ndarray, deterministic: bool = False) -> np.ndarray:
+        if not deterministic and self.stored < self.cfg.warmup_steps:
+            return self.rng.uniform(-1.0, 1.0, (len(obs), self.act_dim)).astype(np.float32)
+        with torch.inference_mode():
+            action = self.actor(torch.as_tensor(obs, dtype=torch.float32)).numpy()
+        if deterministic:
+            return action
+        noise = self.rng.normal(0.0, self.cfg.expl_noise, action.shape).astype(np.float32)
+        return np.clip(action + noise, -1.0, 1.0)
+
+    def store(self, obs, action, reward, g, terminated, truncated, next_obs) -> None:
+        # `truncated` is not stored: at a time limit the next state's value still counts.
+        self.buffer.add(obs, action, reward, g, terminated, next_obs)
+        self.stored += len(obs)
+        if self.ready():  # learning starts after the warm-up, one step per transition from then on
+            self.credit += self.cfg.updates_per_step * len(obs)
+
+    def ready(self) -> bool:
+        return self.stored >= self.cfg.warmup_steps
+
+    def target_actions(self, next_obs: torch.Tensor) -> torch.Tensor:
+        noise = torch.randn(next_obs.shape[0], self.act_dim, generator=self.gen) * self.cfg.policy_noise
+        noise = noise.clamp(-self.cfg.noise_clip, self.cfg.noise_clip)
+        return (self.actor_target(next_obs) + noise).clamp(-1.0, 1.0)
+
+    @torch.no_grad()
+    def td_target(self, rewards, g, terminated, next_obs, lam: float) -> torch.Tensor:
+        q_next = self.critic_target(next_obs, self.target_actions(next_obs)).min(dim=0).values
+        return rewards + lam * g + self.cfg.gamma * (1.0 - terminated) * q_next
+
+    def update(self, lam: float) -> dict[str, float]:
+        cfg = self.cfg
+        steps = round(self.credit)
+        self.credit -= steps
+        critic_losses, actor_losses, qs = [], [], []
+        for _ in range(steps):
+            idx = self.rng.integers(0, self.buffer.size, cfg.batch_size)
+            obs, actions, rewards, g, terminated, next_obs = self.buffer.sample(idx)
+            y = self.td_target(rewards, g, terminated, next_obs, lam)
+            q = self.critic(obs, actions)
+            critic_loss = 2 * F.mse_loss(q, y.expand_as(q))  # = mse(Q_1, y) + mse(Q_2, y)
+            self.critic_opt.zero_grad()
+            critic_loss.backward()
+            self.critic_opt.step()
+            self.critic_steps += 1
+            critic_losses.append(critic_loss.item())
+            qs.append(q[0].mean().item())
+
+            # Delayed policy update: the actor follows a critic that has had time to settle.
+            if self.critic_steps % cfg.policy_delay == 0:
+                actor_loss = -self.critic(obs, self.actor(obs))[0].mean()  # Q_1 only, as the paper
+                self.actor_opt.zero_grad()
+                actor_loss.backward()
+                self.actor_opt.step()
+                actor_losses.append(actor_loss.item())
+                with torch.no_grad():
+                    for net, target in ((self.actor, self.actor_target), (self.critic, self.critic_target)):
+                        for p, p_target in zip(net.parameters(), target.parameters()):
+                            p_target.lerp_(p, cfg.tau)
+
+        # A call without an actor step (possible with few envs) repeats the latest actor loss.
+        for key, values in (("critic_loss", critic_losses), ("actor_loss", actor_losses), ("q", qs)):
+            if values:
+                self.last_stats[key] = float(np.mean(values))
+        return {**self.last_stats, "grad_steps": float(steps)}
+
+    def state_dict(self) -> dict:
+        # Deep copies, so the checkpoint does not change as training goes on (the buffer copies itself).
+        return {**copy.deepcopy({
+            "actor": self.actor.state_dict(), "critic": self.critic.state_dict(),
+            "actor_target": self.actor_target.state_dict(), "critic_target": self.critic_target.state_dict(),
+            "actor_opt": self.actor_opt.state_dict(), "critic_opt": self.critic_opt.state_dict(),
+            "rng": self.rng.bit_generator.state, "gen": self.gen.get_state(), "stored": self.stored,
+            "credit": self.credit, "critic_steps": self.critic_steps, "last_stats": self.last_stats,
+        }), "buffer": self.buffer.state_dict()}
+
+    def load_state_dict(self, d: dict) -> None:
+        d = {**copy.deepcopy({k: v for k, v in d.items() if k != "buffer"}), "buffer": d["buffer"]}
+        for name in ("actor", "critic", "actor_target", "critic_target", "actor_opt", "critic_opt"):
+            getattr(self, name).load_state_dict(d[name])
+        self.rng.bit_generator.state = d["rng"]
+        self.gen.set_state(d["gen"])
+        self.stored, self.credit, self.critic_steps = d["stored"], d["credit"], d["critic_steps"]
+        self.last_stats = d["last_stats"]
+        self.buffer.load_state_dict(d["buffer"])
