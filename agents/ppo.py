@@ -30,7 +30,7 @@ class PPOConfig:
     gae_lambda: float = field(default=0.95, metadata={"help": "GAE trace parameter λ_GAE"})
     clip_coef: float = field(default=0.2, metadata={"help": "surrogate clipping range ε"})
     update_epochs: int = field(default=10, metadata={"help": "passes over each rollout"})
-    num_minibatches: int = field(default=8, metadata={"help": "minibatches per pass (8 envs x 200 steps -> 200 samples each)"})
+    num_minibatches: int = field(default=8, metadata={"help": "minibatches per pass; 8 envs x 200 steps -> 200 samples each, 80 Adam steps per update"})
     lr: float = field(default=3e-4, metadata={"help": "Adam learning rate"})
     adam_eps: float = field(default=1e-5, metadata={"help": "Adam epsilon"})
     anneal_lr: bool = field(default=False, metadata={"help": "decay the learning rate linearly to 0 over total_updates"})

@@ -28,8 +28,8 @@ from torch import nn
 
 @dataclass(frozen=True)
 class TD3Config:
-    hidden: int = field(default=256, metadata={"help": "width of the two ReLU layers of actor and critics"})
-    batch_size: int = field(default=256, metadata={"help": "transitions per gradient step"})
+    hidden: int = field(default=64, metadata={"help": "width of the two ReLU layers of actor and critics (64: CPU speed)"})
+    batch_size: int = field(default=128, metadata={"help": "transitions per gradient step"})
     lr: float = field(default=3e-4, metadata={"help": "Adam learning rate of actor and critics"})
     gamma: float = field(default=0.99, metadata={"help": "discount factor γ"})
     tau: float = field(default=0.005, metadata={"help": "target-network averaging rate τ"})
