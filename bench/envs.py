@@ -82,6 +82,9 @@ def main():
     ref_python = find_ref_python(args.ref_python)
     ref = None
     if ref_python:
+        check = subprocess.run([ref_python, "-c", "import bullet_safety_gym"], capture_output=True)
+        if check.returncode:
+            sys.exit(f"{ref_python} cannot import bullet_safety_gym")
         ref = subprocess.Popen([ref_python, __file__, "--ref-worker"], stdin=subprocess.PIPE,
                                stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)
     else:
@@ -96,12 +99,11 @@ def main():
             if ref:
                 ref.stdin.write(f"{name} {args.seconds}\n")
                 ref.stdin.flush()
-                line = ref.stdout.readline()
+                line = "banner"
                 while line and not line.startswith("steps/s"):  # skip pybullet's build banner
                     line = ref.stdout.readline()
                 if not line:
-                    sys.exit(f"the reference worker ({ref_python}) exited; is bullet-safety-gym "
-                             "installed there?")
+                    sys.exit("the reference worker exited early")
                 theirs.append(float(line.split()[1]))
         env.close()
         row = f"{name:12} {max(ours):13.0f}"
