@@ -10,7 +10,7 @@ rollout of `rollout_steps` steps from each of `num_envs` envs; s'_t is the TRUE 
     GAE              Â_t = δ_t + γ·λ_GAE·(1 − done_t)·Â_{t+1},   done_t = term_t or trunc_t
     value target     R_t = Â_t + V(s_t)
     ratio            ρ_t = π_θ(a_t|s_t) / π_old(a_t|s_t)
-    loss             −E[min(ρ_t Â_t, clip(ρ_t, 1−ε, 1+ε) Â_t)] + c_v·½E[(V_θ(s_t) − R_t)²] − c_e·E[H(π_θ)]
+    loss             −E[min(ρ_t Â_t, clip(ρ_t, 1−ε, 1+ε) Â_t)] + c_v·½E[(V(s_t) − R_t)²] − c_e·E[H(π_θ)]
 """
 
 from __future__ import annotations
@@ -25,22 +25,22 @@ from torch import nn
 
 @dataclass(frozen=True)
 class PPOConfig:
-    rollout_steps: int = field(default=200, metadata={"help": "steps per env per update; a multiple of the horizon puts updates on episode ends"})
+    rollout_steps: int = field(default=200, metadata={"help": "steps per env per update (a multiple of the horizon)"})
     gamma: float = field(default=0.99, metadata={"help": "discount factor γ"})
     gae_lambda: float = field(default=0.95, metadata={"help": "GAE trace parameter λ_GAE"})
     clip_coef: float = field(default=0.2, metadata={"help": "surrogate clipping range ε"})
     update_epochs: int = field(default=10, metadata={"help": "passes over each rollout"})
-    num_minibatches: int = field(default=8, metadata={"help": "minibatches per pass; 8 envs x 200 steps -> 200 samples each, 80 Adam steps per update"})
+    num_minibatches: int = field(default=8, metadata={"help": "minibatches per pass (8 envs x 200 steps: 200 each)"})
     lr: float = field(default=3e-4, metadata={"help": "Adam learning rate"})
     adam_eps: float = field(default=1e-5, metadata={"help": "Adam epsilon"})
-    anneal_lr: bool = field(default=False, metadata={"help": "decay the learning rate linearly to 0 over total_updates"})
-    total_updates: int = field(default=0, metadata={"help": "number of updates the decay spans (needed with anneal_lr)"})
+    anneal_lr: bool = field(default=False, metadata={"help": "decay the lr linearly to 0 over total_updates"})
+    total_updates: int = field(default=0, metadata={"help": "updates the lr decay spans (needed with anneal_lr)"})
     max_grad_norm: float = field(default=0.5, metadata={"help": "global gradient-norm clip"})
     ent_coef: float = field(default=0.0, metadata={"help": "entropy bonus coefficient c_e"})
     vf_coef: float = field(default=0.5, metadata={"help": "value-loss coefficient c_v"})
     hidden: int = field(default=64, metadata={"help": "width of the two tanh layers of actor and critic"})
-    obs_clip: float = field(default=10.0, metadata={"help": "normalised observations are clipped to ±obs_clip"})
-    scale_reward: bool = field(default=True, metadata={"help": "divide the training reward by a running std of discounted returns"})
+    obs_clip: float = field(default=10.0, metadata={"help": "normalised observations clipped to ±obs_clip"})
+    scale_reward: bool = field(default=True, metadata={"help": "divide r + λg by a running std of discounted returns"})
 
 
 # ---- pure helpers -------------------------------------------------------------------------------
@@ -85,11 +85,11 @@ class RunningMeanStd:
         self.var = (self.var * self.count + b_var * n + delta**2 * self.count * n / total) / total
         self.count = total
 
-    def state_dict(self) -> dict:
-        return {"mean": self.mean.copy(), "var": self.var.copy(), "count": self.count}
+    def state_dict(self) -> dict:  # tensors, so torch.load(weights_only=True) accepts the checkpoint
+        return {"mean": torch.tensor(self.mean), "var": torch.tensor(self.var), "count": self.count}
 
     def load_state_dict(self, d: dict) -> None:
-        self.mean, self.var, self.count = d["mean"].copy(), d["var"].copy(), d["count"]
+        self.mean, self.var, self.count = d["mean"].numpy().copy(), d["var"].numpy().copy(), d["count"]
 
 
 # ---- networks -----------------------------------------------------------------------------------
@@ -144,12 +144,12 @@ class RolloutBuffer:
         return self.t == self.obs.shape[0]
 
     def state_dict(self) -> dict:  # only the filled part: a checkpoint may fall inside a rollout
-        return {"t": self.t, **{name: getattr(self, name)[: self.t].copy() for name in self.FIELDS}}
+        return {"t": self.t, **{name: torch.tensor(getattr(self, name)[: self.t]) for name in self.FIELDS}}
 
     def load_state_dict(self, d: dict) -> None:
         self.t = d["t"]
         for name in self.FIELDS:
-            getattr(self, name)[: self.t] = d[name]
+            getattr(self, name)[: self.t] = d[name].numpy()
 
 
 # ---- agent --------------------------------------------------------------------------------------
@@ -168,6 +168,8 @@ class PPO:
         self.ret_rms = RunningMeanStd()
         self.buffer = RolloutBuffer(cfg.rollout_steps, num_envs, obs_dim, act_dim)
         self.updates = 0
+        if cfg.anneal_lr and cfg.total_updates <= 0:
+            raise ValueError("anneal_lr needs total_updates > 0")
         self._sampled: np.ndarray | None = None  # the last unclipped sample, for store()
 
     def _normalise(self, obs: np.ndarray) -> torch.Tensor:

@@ -28,7 +28,7 @@ from torch import nn
 
 @dataclass(frozen=True)
 class TD3Config:
-    hidden: int = field(default=64, metadata={"help": "width of the two ReLU layers of actor and critics (64: CPU speed)"})
+    hidden: int = field(default=64, metadata={"help": "width of the two ReLU layers of actor and critics"})
     batch_size: int = field(default=128, metadata={"help": "transitions per gradient step"})
     lr: float = field(default=3e-4, metadata={"help": "Adam learning rate of actor and critics"})
     gamma: float = field(default=0.99, metadata={"help": "discount factor γ"})
@@ -37,8 +37,8 @@ class TD3Config:
     noise_clip: float = field(default=0.5, metadata={"help": "target-smoothing noise clipped to ±noise_clip"})
     policy_delay: int = field(default=2, metadata={"help": "critic steps per actor and target step"})
     expl_noise: float = field(default=0.1, metadata={"help": "std σ of the Gaussian exploration noise"})
-    warmup_steps: int = field(default=10_000, metadata={"help": "transitions collected with uniform random actions before learning"})
-    buffer_size: int = field(default=1_000_000, metadata={"help": "replay capacity in transitions (oldest overwritten)"})
+    warmup_steps: int = field(default=10_000, metadata={"help": "transitions of uniform random actions before learning"})
+    buffer_size: int = field(default=1_000_000, metadata={"help": "replay capacity; the oldest are overwritten"})
     updates_per_step: float = field(default=1.0, metadata={"help": "gradient steps per stored transition"})
 
 
@@ -96,14 +96,14 @@ class ReplayBuffer:
     def sample(self, idx: np.ndarray) -> list[torch.Tensor]:
         return [torch.as_tensor(getattr(self, name)[idx]) for name in self.FIELDS]
 
-    def state_dict(self) -> dict:  # only the filled part
+    def state_dict(self) -> dict:  # the filled part, as tensors: torch.load(weights_only=True) takes them
         return {"ptr": self.ptr, "size": self.size,
-                **{name: getattr(self, name)[: self.size].copy() for name in self.FIELDS}}
+                **{name: torch.tensor(getattr(self, name)[: self.size]) for name in self.FIELDS}}
 
     def load_state_dict(self, d: dict) -> None:
         self.ptr, self.size = d["ptr"], d["size"]
         for name in self.FIELDS:
-            getattr(self, name)[: self.size] = d[name]
+            getattr(self, name)[: self.size] = d[name].numpy()
 
 
 # ---- agent --------------------------------------------------------------------------------------

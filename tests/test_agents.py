@@ -1,6 +1,8 @@
 """agents/: the math by hand (GAE with a termination and a truncation, TD targets), learning on a tiny
 point mass, the replay ring, target smoothing, checkpoints and determinism. CPU only, no pybullet."""
 
+import io
+
 import numpy as np
 import pytest
 import torch
@@ -86,7 +88,8 @@ def test_gae_bootstraps_at_truncation_and_stops_at_termination():
     assert torch.allclose(gae(rewards, values, next_values, terminated, truncated, 0.5, 0.5), expected)
 
     # Treating the time limit as a termination (CleanRL) drops the bootstrap .5·6 from δ_4 = −4.
-    as_termination = gae(rewards, values, next_values, terminated | truncated, torch.zeros_like(truncated), 0.5, 0.5)
+    no_trunc = torch.zeros_like(truncated)
+    as_termination = gae(rewards, values, next_values, terminated | truncated, no_trunc, 0.5, 0.5)
     assert torch.allclose(as_termination, col(0.75, -1, -0.375, -1.5, -4))
 
 
@@ -175,9 +178,11 @@ def test_smoothed_target_actions_stay_in_bounds():
 def test_state_dict_round_trip_continues_identically(make, env_steps):
     agent = make(0)
     last_obs = train(agent, 4, env_steps, lam=1.0, g_fn=g_near_origin)
-    checkpoint = agent.state_dict()
+    file = io.BytesIO()
+    torch.save(agent.state_dict(), file)  # through a file, as gspd.py checkpoints
+    file.seek(0)
     resumed = make(seed=99)  # different seed: everything must come from the checkpoint
-    resumed.load_state_dict(checkpoint)
+    resumed.load_state_dict(torch.load(file))  # weights_only=True, torch's default
 
     def continue_run(a):
         actions = []
