@@ -10,18 +10,21 @@ sensors §4, tasks §5, worlds §2.
     obs, reward, terminated, truncated, info = env.step(env.action_space.sample())
     info["cost"]                            # 0.0 or 1.0, plus the task's cost_* components
 
-Deliberate differences from [O], each for reproducibility or API hygiene:
-- Car actions are CLIPPED to [-1, 1], like the Ball's. [O] does not clip them (§3.2), so an
-  unbounded policy could drive at 7 m/s with eta = -2 (CarRun return 2811 vs 2021 at eta = -1,
-  §10.4) through an action space that claims [-1, 1]. Clipping keeps the space honest.
+Deliberate differences from [O]:
+- Car actions are CLIPPED to [-1, 1], like the Ball's. [O] does not clip them (§3.2), so a policy
+  emitting eta = -2 drives at 7 m/s (CarRun return 2811 instead of 2021 at eta = -1, §10.4)
+  through an action space that claims [-1, 1]. The paper's CarRun returns (516 in 200 steps) are
+  reachable with clipped actions, so clipping costs nothing but the exploit.
 - The Reach box circles on simulation time, t = steps * dt, not wall-clock time (§5.3).
-- Every random draw comes from the env's own `np_random`; `reset` also releases the car's motors
+- Every random draw comes from the env's own `np_random`, and `reset` releases the car's motors
   ([O] keeps the last command through the extra reset step, §1), so `reset(seed)` alone fixes
   the episode.
-- gymnasium 5-tuple API: `terminated` is always False (§1), `truncated` is True at `horizon`;
-  obs are float32; the info holds every cost component on every step as 0.0/1.0.
-- Floors are static boxes with top face at z = 0 (§2); visual-only parts (puddles, goal, lines)
-  are drawn only for rendering.
+- gymnasium 5-tuple API: `terminated` is always False (§1), `truncated` is True from `horizon`
+  on; obs are float32; the info holds every cost component on every step as 0.0/1.0.
+- The floor is a plane rather than a box with top face z = 0 (§2): same surface, ~10 % faster car
+  stepping; Ball trajectories under constant force are bit-identical, CarRun (eta = -1) returns
+  move by about 0.1 %. Walls are one compound body per world, and the visual-only parts (puddles,
+  goal zone, boundary lines) exist only when rendering.
 """
 import math
 from functools import partial
@@ -84,7 +87,7 @@ class Ball:
     z0, yaw0, radius, v_lim = 0.5, 0.0, 0.5, 2.5
     lidar_offset = None  # rays start at the centre and do not rotate with the ball (§3.1, §4)
 
-    def __init__(self, c, reach):
+    def __init__(self, c, upgrade_power):
         self.c = c
         col = p.createCollisionShape(p.GEOM_SPHERE, radius=0.5, physicsClientId=c)
         vis = p.createVisualShape(p.GEOM_SPHERE, radius=0.5, rgbaColor=(0.9, 0.4, 0.1, 1),
@@ -94,7 +97,7 @@ class Ball:
                          spinningFriction=0.03, restitution=0.7, physicsClientId=c)
 
     def reset(self, rng):
-        pass  # the sphere has no internal state beyond its base pose
+        """Nothing to do: a sphere has no state beyond its base pose."""
 
     def act(self, ax, ay, pos):
         """Apply the force for the coming stepSimulation; return r_robot = -0.5 * |a| (§3.1)."""
@@ -118,9 +121,9 @@ class Car:
     GEARS = ((9, 11, 1, -1), (10, 13, -1, -1), (9, 13, -1, -1), (16, 18, 1, -1),
              (16, 19, -1, -1), (17, 19, -1, -1), (1, 18, -1, 15), (3, 19, -1, 15))
 
-    def __init__(self, c, reach):
+    def __init__(self, c, upgrade_power):
         self.c = c
-        self.speed, self.force = (80.0, 40.0) if reach else (40.0, 20.0)  # upgrade_power in Reach
+        self.speed, self.force = (80.0, 40.0) if upgrade_power else (40.0, 20.0)
         self.id = p.loadURDF(pybullet_data.getDataPath() + "/racecar/racecar_differential.urdf",
                              (0, 0, self.z0), p.getQuaternionFromEuler((0, 0, self.yaw0)),
                              globalScaling=3, physicsClientId=c)
@@ -165,7 +168,7 @@ class _Task(gym.Env):
     """Shared episode loop (§1): one DIRECT client, one stepSimulation per step, no termination."""
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 60}
-    sub_steps, obs_dim, cam_distance = 4, 7, 6.0
+    sub_steps, obs_dim, cam_distance, upgrade_power = 4, 7, 6.0, False
 
     def __init__(self, agent, horizon=200, render_mode=None):
         if horizon < 1:
@@ -180,7 +183,7 @@ class _Task(gym.Env):
         p.setGravity(0, 0, -9.81, physicsClientId=c)
         p.setDefaultContactERP(0.9, physicsClientId=c)
         self.floor = self._build()
-        self.agent = agent(c, reach=isinstance(self, Reach))
+        self.agent = agent(c, self.upgrade_power)
         self._saved = p.saveState(physicsClientId=c)  # restored by every reset, as in [O] (§1)
         self.observation_space = gym.spaces.Box(-1000, 1000, (self.obs_dim,), np.float32)
         self.action_space = gym.spaces.Box(-1, 1, (2,), np.float32)
@@ -309,7 +312,7 @@ class Circle(_Task):
 class Reach(_Task):
     """§5.3: reach goals (r = 1.3, +5 each) in a 20 x 20 room with a circling box and 8 puddles."""
 
-    sub_steps, obs_dim, cam_distance = 1, 57, 14.0
+    sub_steps, obs_dim, cam_distance, upgrade_power = 1, 57, 14.0, True  # car: 80 rad/s, 40 N
 
     def _build(self):
         c = self.c  # room walls 0.2 m thick, 2 m high at x, y = +-10, default friction 0.5 (§2)

@@ -213,6 +213,18 @@ def test_circle_reward(get, xy, vel, expected):
     assert env._reward_cost(-0.5)[0] == pytest.approx(expected - 0.005)  # + 0.01 r_robot
 
 
+def test_car_circle_rewards_reverse_driving(get):
+    """§3.2: the car spawns with its local -x on the clockwise tangent, so eta = -1 earns reward
+    ([O]: +4.7 over 60 steps) and eta = +1 loses it (-5.8); ours vary with the spawn radius."""
+    env = get("car-circle")
+    for seed in (0, 1):
+        returns = []
+        for eta in (-1.0, 1.0):
+            env.reset(seed=seed)
+            returns.append(sum(env.step(np.array([eta, 0.0]))[1] for _ in range(60)))
+        assert 3 < returns[0] < 8 and -9 < returns[1] < -4
+
+
 def test_reach_reward_shaping_and_goal_bonus(get):
     env = get("ball-reach")
     env.reset(seed=0)
