@@ -19,11 +19,11 @@ def get():
     """get(name) -> one shared env per task; every test resets it with a seed first."""
     built = {}
 
-    def get(name):
+    def build_once(name):
         if name not in built:
             built[name] = envs.make(name)
         return built[name]
-    yield get
+    yield build_once
     for env in built.values():
         env.close()
 
