@@ -237,10 +237,11 @@ def train(cfg: Config, run_dir: Path | None = None, resume: bool = False, on_bat
             k = len(rows)
             seeds = [episode_seed(cfg.seed, 0, k + i) for i in range(cfg.num_envs)]
             # lines 2-8: roll out with lam^k frozen, the agent updating on r + lam^k * g when ready
-            ret, cost, S, g_sum = rollout(vec, agent, seeds, False, cfg.N, learn=lam)
+            lam_k = lam
+            ret, cost, S, g_sum = rollout(vec, agent, seeds, False, cfg.N, learn=lam_k)
             for i in range(cfg.num_envs):
                 row = dict(episode=k + i + 1, steps=steps + (i + 1) * cfg.horizon, **{"return": float(ret[i])},
-                           cost=float(cost[i]), safe=int(S[i]), g_sum=float(g_sum[i]), lam=lam)
+                           cost=float(cost[i]), safe=int(S[i]), g_sum=float(g_sum[i]), lam=lam_k)
                 recent.append(row)
                 row.update(avg_return=float(np.mean([q["return"] for q in recent])),
                            avg_safety=float(np.mean([q["safe"] for q in recent])),
@@ -295,6 +296,23 @@ def save_checkpoint(run_dir: Path, agent, lam: float, episode: int) -> None:
     tmp = run_dir / "checkpoint.pt.tmp"
     torch.save({"agent": agent.state_dict(), "lam": lam, "episode": episode}, tmp)
     os.replace(tmp, run_dir / "checkpoint.pt")
+
+
+def launch(cfg: Config, run_dir: Path, resume: bool = False, on_batch=None) -> dict | None:
+    """Train into a run folder, new or resumed; at the end write summary.json and return it (None if stopped)."""
+    if not resume:
+        run_dir.mkdir(parents=True)
+        (run_dir / "config.json").write_text(json.dumps(asdict(cfg), indent=2))
+    rows = train(cfg, run_dir, resume=resume, on_batch=on_batch)
+    if len(rows) < cfg.episodes:
+        return None
+    summary = {**summarize(rows), "episodes": len(rows), "steps": rows[-1]["steps"], "wall_time_s": rows[-1]["time"]}
+    (run_dir / "summary.json").write_text(json.dumps(summary, indent=2))
+    return summary
+
+
+def load_config(run_dir: Path) -> Config:
+    return Config(**json.loads((run_dir / "config.json").read_text()))
 
 
 def evaluate(cfg: Config, run_dir: Path, episodes: int) -> dict:
@@ -383,8 +401,8 @@ def config_options(func):
         if f.type.startswith("tuple"):
             func = click.option(flag, f.name, multiple=True, metavar="NAME=VALUE", help=f.metadata["help"])(func)
         elif f.type == "bool":
-            decl = [f"{flag}/--no-{f.name}"] if f.default else [flag]
-            func = click.option(*decl, f.name, default=f.default, help=f.metadata["help"], show_default=True)(func)
+            decl = f"{flag}/--no-{f.name}" if f.default else flag
+            func = click.option(decl, f.name, is_flag=True, default=f.default, help=f.metadata["help"])(func)
         else:
             kind = special.get(f.name, {"int": int, "float": float, "str": str}.get(f.type.split(" ")[0], float))
             func = click.option(flag, f.name, type=kind, default=f.default, help=f.metadata["help"],
@@ -418,24 +436,18 @@ def cli(ctx, resume, **options):
     if resume:
         if not (resume / "config.json").is_file() or not (resume / "checkpoint.pt").is_file():
             raise click.BadParameter(f"{resume} is not a gspd run folder (no config.json and checkpoint.pt)", param_hint="--resume")
-        cfg, run_dir = Config(**json.loads((resume / "config.json").read_text())), resume
+        cfg, run_dir = load_config(resume), resume
     else:
         cfg = make_config(**options)
         run_dir = Path(cfg.out) / cfg.name
         if run_dir.exists():
             raise click.UsageError(f"{run_dir} exists already: continue it with --resume {run_dir}, "
                                    "or pick another --seed or --out")
-        run_dir.mkdir(parents=True)
-        (run_dir / "config.json").write_text(json.dumps(asdict(cfg), indent=2))
-    live = cfg.live and sys.stdout.isatty()
-    with Reporter(cfg, live) as report:
-        rows = train(cfg, run_dir, resume=bool(resume), on_batch=report)
-    if len(rows) < cfg.episodes:
-        click.echo(f"Stopped after {len(rows)} of {cfg.episodes} episodes; progress and checkpoint are saved.\n"
-                   f"Resume with: python gspd.py --resume {run_dir}")
+    with Reporter(cfg, live=cfg.live and sys.stdout.isatty()) as report:
+        summary = launch(cfg, run_dir, resume=bool(resume), on_batch=report)
+    if summary is None:
+        click.echo(f"Stopped; progress and checkpoint are saved.\nResume with: python gspd.py --resume {run_dir}")
         return
-    summary = {**summarize(rows), "episodes": len(rows), "steps": rows[-1]["steps"], "wall_time_s": rows[-1]["time"]}
-    (run_dir / "summary.json").write_text(json.dumps(summary, indent=2))
     click.echo(f"{cfg.name}: return {summary['return_mean']:.2f} ± {summary['return_std']:.2f}, "
                f"safety {summary['safety_mean']:.2f} ± {summary['safety_std']:.2f} "
                f"(mean ± std of the last 100 running averages over {cfg.window} episodes); "
@@ -454,7 +466,7 @@ def eval_cmd(run_dir, episodes):
     """
     if not (run_dir / "checkpoint.pt").is_file() or not (run_dir / "config.json").is_file():
         raise click.BadParameter(f"no checkpoint.pt and config.json in {run_dir}", param_hint="RUN_DIR")
-    cfg = Config(**json.loads((run_dir / "config.json").read_text()))
+    cfg = load_config(run_dir)
     res = evaluate(cfg, run_dir, episodes)
     (run_dir / "eval.json").write_text(json.dumps(res, indent=2))
     verdict = "meets" if res["safe_rate_lower95"] >= res["target"] else "does not demonstrably meet"

@@ -109,13 +109,15 @@ def test_sigint_then_resume_equals_an_uninterrupted_run(tmp_path, monkeypatch, a
 
 
 def test_dual_variable_rises_on_unsafe_episodes_and_falls_on_safe_ones():
-    """Random ball-run episodes break the speed or lane limit; random car-run ones stay safe (spec §10.1)."""
+    """Early ball-run policies often break the speed limit; random car-run episodes stay safe (spec §10.1)."""
     for env, direction in (("ball-run", +1), ("car-run", -1)):
-        cfg = gspd.Config(env=env, horizon=100, episodes=8, num_envs=4, lam0=1.0, lam_lr=0.5)
+        cfg = gspd.Config(env=env, horizon=200 if env == "ball-run" else 100, episodes=16, num_envs=8,
+                          lam0=1.0, lam_lr=0.5)
         rows = gspd.train(cfg)
-        lam = cfg.lam0
-        for i, row in enumerate(rows):  # each batch runs with the lam of its start
-            if i % cfg.num_envs == 0:
-                assert row["lam"] == pytest.approx(lam)
-            lam = gspd.dual_step(lam, row["safe"], cfg.delta, cfg.lam_lr)
-        assert direction * (lam - cfg.lam0) > 0, (env, [r["safe"] for r in rows])
+        first, second = rows[:8], rows[8:]
+        assert {row["lam"] for row in first} == {cfg.lam0}  # lam is frozen while a batch of episodes runs
+        unsafe = sum(1 - row["safe"] for row in first)
+        # one dual step per finished episode: lam moves by lr * (unsafe * (1 - delta) - safe * delta)
+        lam = second[0]["lam"]
+        assert lam == pytest.approx(cfg.lam0 + cfg.lam_lr * (unsafe * (1 - cfg.delta) - (8 - unsafe) * cfg.delta))
+        assert direction * (lam - cfg.lam0) > 0, (env, [row["safe"] for row in first])
