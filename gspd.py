@@ -169,7 +169,6 @@ def summarize(rows: list[dict], last: int = 100) -> dict:
 
 # ---------------------------------------------------------------------------------------------- the loop
 
-COLUMNS = ("episode", "steps", "return", "cost", "safe", "g_sum", "lam", "avg_return", "avg_safety", "avg_cost", "time")
 CHECKPOINT_EVERY = 500  # episodes; also at the end and on Ctrl-C. Resume drops progress rows after the checkpoint.
 
 
@@ -178,14 +177,14 @@ def make_agent(cfg: Config, obs_dim: int, act_dim: int):
 
 
 def rollout(vec, agent, seeds: list[int], deterministic: bool, N: int, learn=None):
-    """Run one lockstep batch of episodes; return per-episode (return, cost, S, sum_t g_t).
-
-    With `learn = lam`, transitions go to the agent (reward and g apart) and it updates when ready.
+    """Run one lockstep batch of episodes; return per-episode (return, cost, S, sum_t g_t) and the stats
+    of the agent's updates. With `learn = lam`, transitions go to the agent (reward and g apart) and it
+    updates when ready.
     """
     obs = np.stack([env.reset(seed=s)[0] for env, s in zip(vec, seeds)])
     n = len(vec)
     ret, cost, g_sum, safe_run = np.zeros(n), np.zeros(n), np.zeros(n), np.zeros(n, dtype=np.int64)
-    S = np.ones(n, dtype=bool)
+    S, updates = np.ones(n, dtype=bool), []
     while True:
         action = agent.act(obs, deterministic=deterministic)
         steps = [env.step(a) for env, a in zip(vec, action)]
@@ -201,10 +200,10 @@ def rollout(vec, agent, seeds: list[int], deterministic: bool, N: int, learn=Non
         if learn is not None:
             agent.store(obs, action, r, g, terminated, truncated, next_obs)   # line 4: r and g kept apart
             if agent.ready():
-                agent.update(learn)                       # lines 6-8: primal step on r + lam * g
+                updates.append(agent.update(learn))       # lines 6-8: primal step on r + lam * g
         obs = next_obs
         if (terminated | truncated).all():                # lockstep: every task ends only at the horizon
-            return ret, cost, S, g_sum
+            return ret, cost, S, g_sum, updates
 
 
 def train(cfg: Config, run_dir: Path | None = None, resume: bool = False, on_batch=None) -> list[dict]:
@@ -221,8 +220,9 @@ def train(cfg: Config, run_dir: Path | None = None, resume: bool = False, on_bat
     if resume:
         ckpt = torch.load(run_dir / "checkpoint.pt", weights_only=False)
         agent.load_state_dict(ckpt["agent"])
-        lam, rows = ckpt["lam"], read_progress(run_dir / "progress.csv")[: ckpt["episode"]]
-    writer = ProgressWriter(run_dir / "progress.csv", rows) if run_dir else None
+        lam, rows = ckpt["lam"], read_csv(run_dir / "progress.csv")[: ckpt["episode"]]
+        update_rows = [u for u in read_csv(run_dir / "updates.csv") if u["episode"] <= ckpt["episode"]]
+    logs = (CsvLog(run_dir / "progress.csv", rows), CsvLog(run_dir / "updates.csv", update_rows if resume else [])) if run_dir else None
     stop = {"now": False}
 
     def on_sigint(*_):
@@ -238,7 +238,7 @@ def train(cfg: Config, run_dir: Path | None = None, resume: bool = False, on_bat
             seeds = [episode_seed(cfg.seed, 0, k + i) for i in range(cfg.num_envs)]
             # lines 2-8: roll out with lam^k frozen, the agent updating on r + lam^k * g when ready
             lam_k = lam
-            ret, cost, S, g_sum = rollout(vec, agent, seeds, False, cfg.N, learn=lam_k)
+            ret, cost, S, g_sum, updates = rollout(vec, agent, seeds, False, cfg.N, learn=lam_k)
             for i in range(cfg.num_envs):
                 row = dict(episode=k + i + 1, steps=steps + (i + 1) * cfg.horizon, **{"return": float(ret[i])},
                            cost=float(cost[i]), safe=int(S[i]), g_sum=float(g_sum[i]), lam=lam_k)
@@ -251,42 +251,50 @@ def train(cfg: Config, run_dir: Path | None = None, resume: bool = False, on_bat
                 if not cfg.unconstrained:                                       # lines 9-10: dual step with S
                     lam = dual_step(lam, float(S[i]), cfg.delta, cfg.lam_lr, cfg.lam_max)
             steps += cfg.num_envs * cfg.horizon
-            if writer:
-                writer.write(rows[-cfg.num_envs:])
+            if logs:
+                logs[0].write(rows[-cfg.num_envs:])
+                if updates:  # the batch's updates, averaged (TD3 makes one per step)
+                    logs[1].write([{"episode": len(rows), "updates": len(updates),
+                                    **{key: float(np.mean([u[key] for u in updates])) for key in updates[0]}}])
                 if len(rows) // CHECKPOINT_EVERY > k // CHECKPOINT_EVERY:
                     save_checkpoint(run_dir, agent, lam, len(rows))
             if on_batch:
                 on_batch(rows)
-        if writer:  # not on an abort: mid-batch state is not a place to resume from
+        if logs:  # not on an abort: mid-batch state is not a place to resume from
             save_checkpoint(run_dir, agent, lam, len(rows))
     finally:
         signal.signal(signal.SIGINT, old_handler)
         for env in vec:
             env.close()
-        if writer:
-            writer.close()
+        for log in logs or ():
+            log.close()
     return rows
 
 
-class ProgressWriter:
-    """progress.csv, one row per episode, flushed after every batch; starts from `rows` (kept on resume)."""
+class CsvLog:
+    """A CSV file of rows (progress.csv: one per episode; updates.csv: one per batch), flushed as it goes.
+
+    It starts with `rows`, the rows kept on resume; the columns are the keys of the first row.
+    """
 
     def __init__(self, path: Path, rows: list[dict]):
-        self.file = open(path, "w", newline="")
-        self.csv = csv.DictWriter(self.file, COLUMNS)
-        self.csv.writeheader()
+        self.file, self.csv = open(path, "w", newline=""), None
         self.write(rows)
 
     def write(self, rows):
-        self.csv.writerows(rows)
+        for row in rows:
+            if self.csv is None:
+                self.csv = csv.DictWriter(self.file, list(row))
+                self.csv.writeheader()
+            self.csv.writerow(row)
         self.file.flush()
 
     def close(self):
         self.file.close()
 
 
-def read_progress(path: Path) -> list[dict]:
-    ints = {"episode", "steps", "safe"}
+def read_csv(path: Path) -> list[dict]:
+    ints = {"episode", "steps", "safe", "updates"}
     with open(path, newline="") as f:
         return [{k: (int(v) if k in ints else float(v)) for k, v in row.items()} for row in csv.DictReader(f)]
 
@@ -323,7 +331,7 @@ def evaluate(cfg: Config, run_dir: Path, episodes: int) -> dict:
     agent.load_state_dict(torch.load(run_dir / "checkpoint.pt", weights_only=False)["agent"])
     rets, costs, safes = [], [], []
     for k in range(0, episodes, cfg.num_envs):
-        ret, cost, S, _ = rollout(vec, agent, [episode_seed(cfg.seed, 1, k + i) for i in range(cfg.num_envs)], True, cfg.N)
+        ret, cost, S, _, _ = rollout(vec, agent, [episode_seed(cfg.seed, 1, k + i) for i in range(cfg.num_envs)], True, cfg.N)
         rets += list(ret); costs += list(cost); safes += list(S)
     for env in vec:
         env.close()

@@ -29,7 +29,7 @@ def test_cli_trains_writes_its_files_and_evaluates(tmp_path, algo):
     assert res.exit_code == 0, res.output
     name = f"ball-run-N5-{'td3' if algo else 'ppo'}-s0"
     run_dir = tmp_path / name
-    assert {p.name for p in run_dir.iterdir()} == {"config.json", "progress.csv", "checkpoint.pt", "summary.json"}
+    assert {p.name for p in run_dir.iterdir()} == {"config.json", "progress.csv", "updates.csv", "checkpoint.pt", "summary.json"}
     rows = progress(run_dir)
     assert [int(r["episode"]) for r in rows] == list(range(1, 9))
     assert int(rows[-1]["steps"]) == 8 * 20
@@ -106,6 +106,7 @@ def test_sigint_then_resume_equals_an_uninterrupted_run(tmp_path, monkeypatch, a
     res = CliRunner().invoke(gspd.cli, ["--resume", str(run_dir)])
     assert res.exit_code == 0, res.output
     assert progress(run_dir) == progress(tmp_path / "straight" / run_dir.name)
+    assert (run_dir / "updates.csv").read_text() == (tmp_path / "straight" / run_dir.name / "updates.csv").read_text()
 
 
 def test_dual_variable_rises_on_unsafe_episodes_and_falls_on_safe_ones():
