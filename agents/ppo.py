@@ -41,6 +41,7 @@ class PPOConfig:
     hidden: int = field(default=64, metadata={"help": "width of the two tanh layers of actor and critic"})
     obs_clip: float = field(default=10.0, metadata={"help": "normalised observations clipped to ±obs_clip"})
     scale_reward: bool = field(default=True, metadata={"help": "divide r + λg by a running std of discounted returns"})
+    measure_g_grad: bool = field(default=False, metadata={"help": "report the spread of the ∇V_g estimate (g_grad_*)"})
 
 
 # ---- pure helpers -------------------------------------------------------------------------------
@@ -220,6 +221,7 @@ class PPO:
             advantages = gae(torch.as_tensor(rewards), values, next_values, torch.as_tensor(buf.terminated),
                              torch.as_tensor(buf.truncated), cfg.gamma, cfg.gae_lambda)
             returns = advantages + values
+        g_stats = self._g_grad_stats(obs, actions) if cfg.measure_g_grad else {}  # at the behaviour policy
 
         b_obs, b_actions = obs.flatten(0, 1), actions.flatten(0, 1)
         b_logp, b_adv, b_returns = old_logp.flatten(), advantages.flatten(), returns.flatten()
@@ -254,12 +256,47 @@ class PPO:
         stats["explained_var"] = float("nan") if var_returns == 0 else \
             1.0 - (b_returns - values.flatten()).var().item() / var_returns
         stats["reward_scale"] = float(np.sqrt(self.ret_rms.var)) if cfg.scale_reward else 1.0
+        stats.update(g_stats)
 
         # The normaliser moves only now, between rollouts: the next rollout is acted and trained with one set.
         self.obs_rms.update(buf.obs.reshape(-1, buf.obs.shape[-1]))
         buf.t = 0
         self.updates += 1
         return stats
+
+    def _g_grad_stats(self, obs: torch.Tensor, actions: torch.Tensor) -> dict[str, float]:
+        """How noisy REINFORCE's estimate of ∇_θ V_g (V_g = E[Σ_t g_t]) is, from this rollout's episodes:
+
+            ĝ_e = Σ_{t∈e} ∇_θ log π_θ(a_t|s_t) · G^g_t,   G^g_t = Σ_{u≥t, u∈e} g_u   (θ: the actor only)
+            g_grad_var = tr Cov(ĝ_e) = Σ_e ‖ĝ_e − ḡ‖² / (n − 1)
+            g_grad_rel_var = g_grad_var / ‖ḡ‖²  (V_g shrinks with N),   g_grad_norm = ‖ḡ‖
+
+        over the n episodes that end in the buffer, ḡ their mean (all nan for n < 2). A column's unfinished last
+        episode is left out; its first is taken to start with the rollout (rollout_steps: a multiple of the horizon).
+        """
+        buf = self.buffer
+        terminated, truncated = torch.as_tensor(buf.terminated), torch.as_tensor(buf.truncated)
+        zeros = torch.zeros(terminated.shape)
+        # With V ≡ 0 and γ = λ_GAE = 1, GAE is the undiscounted reward-to-go within each episode.
+        g_to_go = gae(torch.as_tensor(buf.g), zeros, zeros, terminated, truncated, 1.0, 1.0)
+        done = (terminated | truncated).long()
+        episode = done.cumsum(0) - done                 # (T, num_envs): episode index within its column
+        ends = done.sum(0)                              # finished episodes per column
+        complete, n = episode < ends, int(ends.sum())
+        if n < 2:  # no spread to measure
+            return dict.fromkeys(("g_grad_var", "g_grad_rel_var", "g_grad_norm"), float("nan"))
+        episode = episode + ends.cumsum(0) - ends       # numbered across columns
+        logp = self.actor.dist(obs).log_prob(actions).sum(-1)
+        surrogates = torch.zeros(n).index_add(0, episode[complete], (logp * g_to_go)[complete])
+        # surrogates[e] = Σ_{t∈e} log π(a_t|s_t)·G^g_t; in one batched backward, row e of the identity gives
+        # ĝ_e = ∇_θ surrogates[e].
+        grads = torch.autograd.grad(surrogates, list(self.actor.parameters()), torch.eye(n), is_grads_batched=True)
+        per_episode = torch.cat([grad.flatten(1) for grad in grads], 1)   # (n, actor parameters)
+        mean = per_episode.mean(0)
+        var = (per_episode - mean).pow(2).sum().item() / (n - 1)
+        norm2 = mean.pow(2).sum().item()
+        return {"g_grad_var": var, "g_grad_rel_var": var / norm2 if norm2 > 0 else float("nan"),
+                "g_grad_norm": norm2 ** 0.5}
 
     def state_dict(self) -> dict:
         return copy.deepcopy({

@@ -1,5 +1,6 @@
-"""agents/: the math by hand (GAE with a termination and a truncation, TD targets), learning on a tiny
-point mass, the replay ring, target smoothing, checkpoints and determinism. CPU only, no pybullet."""
+"""agents/: the math by hand (GAE with a termination and a truncation, TD targets, the spread of PPO's
+∇V_g estimate), learning on a tiny point mass, the replay ring, target smoothing, checkpoints and
+determinism. CPU only, no pybullet."""
 
 import io
 
@@ -42,8 +43,10 @@ def average_return(policy, episodes: int = 200, seed: int = 123) -> float:
     return float(total.mean())
 
 
-def train(agent, num_envs: int, env_steps: int, lam: float = 0.0, g_fn=None, seed: int = 1, on_step=None):
-    """The training loop of gspd.py in miniature; g_fn(obs) gives the window product (0 by default)."""
+def train(agent, num_envs: int, env_steps: int, lam: float = 0.0, g_fn=None, seed: int = 1, on_step=None,
+          updates: list | None = None):
+    """The training loop of gspd.py in miniature; g_fn(obs) gives the window product (0 by default).
+    The stats of each update are appended to `updates` if given."""
     env = PointMass(num_envs, seed)
     obs = env.reset()
     for step in range(env_steps):
@@ -52,7 +55,9 @@ def train(agent, num_envs: int, env_steps: int, lam: float = 0.0, g_fn=None, see
         g = np.zeros(num_envs, np.float32) if g_fn is None else g_fn(next_obs)
         agent.store(obs, action, reward, g, terminated, truncated, next_obs)
         if agent.ready():
-            agent.update(lam)
+            stats = agent.update(lam)
+            if updates is not None:
+                updates.append(stats)
         obs = env.reset() if truncated[0] else next_obs  # obs = next_obs, except across a reset
         if on_step is not None:
             on_step(step, obs)
@@ -143,6 +148,64 @@ def test_td3_target_is_reward_plus_lam_g_at_update_time():
     y7 = agent.td_target(rewards, g, terminated, next_obs, lam=7.0)
     assert torch.allclose(y7 - y0, 7.0 * g)
     assert y0[2] == rewards[2]  # a termination drops the bootstrap
+
+
+# ---- the spread of the ∇V_g estimate (PPO's measure_g_grad) ------------------------------------------
+
+G_GRAD_KEYS = ("g_grad_var", "g_grad_rel_var", "g_grad_norm")
+
+
+def test_measure_g_grad_changes_nothing_else():
+    runs = []
+    for measure in (False, True):  # 2 updates of 4 envs x 40 steps: 2 episodes per column
+        cfg = PPOConfig(rollout_steps=40, update_epochs=2, num_minibatches=4, measure_g_grad=measure)
+        agent, updates = PPO(1, 1, 4, cfg, seed=0), []
+        train(agent, 4, 80, lam=1.0, g_fn=g_near_origin, updates=updates)
+        runs.append((params(agent), updates, agent.gen.get_state()))
+    (params_off, updates_off, gen_off), (params_on, updates_on, gen_on) = runs
+    assert same(params_off, params_on) and torch.equal(gen_off, gen_on)
+    for off, on in zip(updates_off, updates_on):
+        assert off == {k: v for k, v in on.items() if k not in G_GRAD_KEYS}
+        assert all(np.isfinite(on[k]) and on[k] > 0 for k in G_GRAD_KEYS), on
+
+
+def test_g_grad_is_zero_without_g_and_nan_without_two_episodes():
+    agent, updates = PPO(1, 1, 4, PPOConfig(rollout_steps=40, measure_g_grad=True), seed=0), []
+    train(agent, 4, 40, updates=updates)  # g ≡ 0
+    assert updates[0]["g_grad_var"] == 0 and updates[0]["g_grad_norm"] == 0
+    assert np.isnan(updates[0]["g_grad_rel_var"])  # 0 / 0
+    agent, updates = PPO(1, 1, 1, PPOConfig(rollout_steps=30, measure_g_grad=True), seed=0), []
+    train(agent, 1, 30, g_fn=g_near_origin, updates=updates)  # one finished episode, one unfinished
+    assert all(np.isnan(updates[0][k]) for k in G_GRAD_KEYS)
+
+
+def test_g_grad_matches_per_step_autograd():
+    # 2 envs x 5 steps. Env 0: terminated at t = 1, truncated at t = 4 -> episodes {0, 1}, {2, 3, 4};
+    # env 1: truncated at t = 2 -> episode {0, 1, 2}, then {3, 4} unfinished (left out).
+    agent = PPO(2, 1, 2, PPOConfig(rollout_steps=5, hidden=4, measure_g_grad=True), seed=0)
+    buf, rng = agent.buffer, np.random.default_rng(0)
+    buf.obs[:], buf.actions[:] = rng.normal(size=buf.obs.shape), rng.normal(size=buf.actions.shape)
+    buf.g[:] = np.array([[1, 0], [1, 1], [0, 1], [1, 1], [1, 1]])
+    buf.terminated[1, 0] = buf.truncated[4, 0] = buf.truncated[2, 1] = True
+    buf.t = 5
+    episodes = [  # (env, steps, reward-to-go G^g_t of g by hand)
+        (0, [0, 1], [2, 1]), (0, [2, 3, 4], [2, 2, 1]), (1, [0, 1, 2], [2, 2, 1])]
+    obs, actions, theta = agent._normalise(buf.obs), torch.as_tensor(buf.actions), list(agent.actor.parameters())
+    per_episode = []
+    for env, steps, to_go in episodes:
+        total = torch.zeros(sum(p.numel() for p in theta))
+        for t, G in zip(steps, to_go):
+            logp = agent.actor.dist(obs[t, env]).log_prob(actions[t, env]).sum()
+            total += G * torch.cat([d.flatten() for d in torch.autograd.grad(logp, theta)])
+        per_episode.append(total)
+    per_episode = torch.stack(per_episode)
+    mean = per_episode.mean(0)
+    var = ((per_episode - mean) ** 2).sum() / 2  # n − 1 = 2
+
+    stats = agent.update(lam=1.0)  # measured before the epochs move the actor
+    assert np.isclose(stats["g_grad_var"], var.item(), rtol=1e-5)
+    assert np.isclose(stats["g_grad_norm"], mean.norm().item(), rtol=1e-5)
+    assert np.isclose(stats["g_grad_rel_var"], (var / mean.pow(2).sum()).item(), rtol=1e-5)
 
 
 # ---- TD3 pieces -----------------------------------------------------------------------------------
