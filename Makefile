@@ -3,7 +3,7 @@ PYTHON ?= python3.11
 VENV   := .venv
 PY     := $(VENV)/bin/python
 
-.PHONY: install run test bench bench-envs bench-agents bench-train
+.PHONY: install run test bench bench-envs bench-agents bench-train table sweep
 
 install: $(VENV)/.installed
 
@@ -28,3 +28,7 @@ bench-agents: install
 
 bench-train: install
 	$(PY) bench/train.py
+
+table: install          ## Table 1 + Figures 2-3 on all six tasks (seed 0), then ball-run over 3 seeds
+	$(PY) gspd.py table --seeds 0
+	$(PY) gspd.py table --envs ball-run --seeds 0,1,2 --results results/ball-run-3-seeds

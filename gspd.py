@@ -56,7 +56,7 @@ class Config:
     unconstrained: bool = field(default=False, metadata={"help": "Keep lam at 0 and make no dual steps: plain RL, the paper's upper bound on return."})
     delta: float = field(default=0.05, metadata={"help": "Allowed failure probability: the target is P(episode safe) >= 1 - delta (the paper: 0.05)."})
     lam0: float = field(default=0.0, metadata={"help": "Initial dual variable lam^0 (the paper: 0)."})
-    lam_lr: float = field(default=0.05, metadata={"help": "Dual step size eta_lam of Algorithm 1, line 10 (not given in the paper; chosen by experiment, see README)."})
+    lam_lr: float = field(default=0.02, metadata={"help": "Dual step size eta_lam of Algorithm 1, line 10 (not given in the paper; chosen by experiment, see README)."})
     lam_max: float | None = field(default=None, metadata={"help": "Optional cap on lam, so a run that cannot be made safe does not blow up [default: no cap]."})
     # agent
     algo: str | None = field(default=None, metadata={"help": "RL-Algo of Algorithm 1 [default: ppo, td3 on car-reach, as in the paper]."})
@@ -481,6 +481,48 @@ def eval_cmd(run_dir, episodes):
     click.echo(f"{cfg.name}, {episodes} episodes: return {res['return_mean']:.2f}, cost {res['cost_mean']:.2f}, "
                f"safe {res['safe_rate']:.3f} (95% lower bound {res['safe_rate_lower95']:.3f}): "
                f"{verdict} the target 1 - delta = {res['target']:.2f}")
+
+
+def comma_list(kind, valid=None):
+    """A Click callback parsing "a,b,c" into a tuple of `kind`, checked against `valid` when given."""
+    def parse(ctx, param, value):
+        try:
+            items = tuple(kind(v) for v in value.split(","))
+        except ValueError:
+            raise click.BadParameter(f"{value!r} is not a comma-separated list of {kind.__name__}")
+        bad = [v for v in items if valid and v not in valid]
+        if bad:
+            raise click.BadParameter(f"{', '.join(map(str, bad))} not among {', '.join(valid)}")
+        return items
+    return parse
+
+
+@cli.command("table")
+@click.option("--envs", default=",".join(envs.ENV_NAMES), show_default=True, callback=comma_list(str, envs.ENV_NAMES),
+              help="Tasks of the grid, comma-separated.")
+@click.option("--seeds", default="0", show_default=True, callback=comma_list(int), help="Seeds, comma-separated.")
+@click.option("--N", "N", type=click.IntRange(min=0), default=5, show_default=True, help="N of the GSRL row (GSRL-N).")
+@click.option("--episodes", type=click.IntRange(min=1), default=3000, show_default=True, help="Episodes per run.")
+@click.option("--horizon", type=click.IntRange(min=1), default=200, show_default=True, help="Episode length T.")
+@click.option("--lam-lr", type=click.FloatRange(min=0), default=Config.lam_lr, show_default=True, help="Dual step size.")
+@click.option("--workers", type=click.IntRange(min=1), default=os.cpu_count(), show_default=True,
+              help="Local worker processes, one torch thread each.")
+@click.option("--ray", "ray_address", default=None, help="Run on Ray instead: 'auto' or a cluster address.")
+@click.option("--out", default="runs", show_default=True, help="Folder of the run folders (shared storage on a cluster).")
+@click.option("--results", type=click.Path(file_okay=False, path_type=Path), default=Path("results"), show_default=True,
+              help="Where table1.md and the curve PNGs go.")
+def table_cmd(envs, seeds, N, episodes, horizon, lam_lr, workers, ray_address, out, results):
+    """Table 1 and Figures 2-3: unconstrained, CSRL (N=0), PSRL (N=T) and GSRL-N on each task and seed.
+
+    Finished runs are read back, interrupted ones resume, so the command can be re-run at will. Return
+    and safety are the paper's statistic (mean ± std of the last 100 running averages), averaged over
+    seeds, followed by the spread of the runs' means across seeds, which the paper does not report.
+    """
+    import experiments
+    if N >= horizon:
+        raise click.BadParameter(f"N must be in 0..{horizon - 1}", param_hint="--N")
+    base = dict(episodes=episodes, horizon=horizon, lam_lr=lam_lr, out=out, live=False)
+    click.echo(experiments.table(list(envs), list(seeds), N, base, workers, ray_address, results))
 
 
 if __name__ == "__main__":

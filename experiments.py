@@ -1,0 +1,122 @@
+"""The paper's comparison (Table 1, Figures 2-3) and the N sweep, as grids of independent gspd runs.
+
+    python gspd.py table --envs ball-run,ball-circle --seeds 0,1,2      (make table: all six tasks)
+    python gspd.py sweep --env ball-run --Ns 0,1,2,5,10,50,T --seeds 0,1,2
+
+Each run is one `gspd.launch` in a worker process with one torch thread; a finished run (its
+summary.json exists) is read back, an interrupted one resumes from its checkpoint. `--ray auto` (or
+an address) sends the runs to a Ray cluster instead of the local process pool; on several machines
+`--out` must then be a shared filesystem, since every worker writes its run folder there.
+"""
+from __future__ import annotations
+
+import json
+import shutil
+import statistics
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import asdict
+from multiprocessing import get_context
+from pathlib import Path
+
+import gspd
+
+
+# PPO logs the variance of its constraint-gradient estimate (the N sweep plots it; training is unchanged).
+# TD3 takes one gradient step per 4 env steps: at the default 1 per step a 600k-step car-reach run costs
+# about 20 minutes on this 2-core machine, 4 times the budget of the other tasks (README, "Results").
+AGENT_OPT = {"ppo": ("measure_g_grad=true",), "td3": ("updates_per_step=0.25",)}
+
+
+def settings(N: int, horizon: int) -> dict[str, dict]:
+    """The four rows of Table 1 for one task: Config overrides by setting name."""
+    return {"Unconstrained": {"unconstrained": True}, "CSRL": {"N": 0}, "PSRL": {"N": horizon - 1},
+            f"GSRL-{N}": {"N": N}}
+
+
+def run_one(cfg_fields: dict) -> dict:
+    """Worker: run (or resume, or read back) one gspd run; return its summary plus where it lives."""
+    cfg = gspd.Config(**cfg_fields)
+    run_dir = Path(cfg.out) / cfg.name
+    if run_dir.exists() and gspd.load_config(run_dir) != cfg:
+        raise ValueError(f"{run_dir} holds a run of another configuration; pick another --out")
+    if (run_dir / "summary.json").is_file():
+        summary = json.loads((run_dir / "summary.json").read_text())
+    else:
+        resume = (run_dir / "checkpoint.pt").is_file()
+        if run_dir.exists() and not resume:  # died before its first checkpoint: nothing to keep
+            shutil.rmtree(run_dir)
+        summary = gspd.launch(cfg, run_dir, resume=resume)
+    return {**summary, "run_dir": str(run_dir)}
+
+
+def run_all(cfgs: list[gspd.Config], workers: int, ray_address: str | None) -> list[dict]:
+    """Summaries of all runs, in order; only the unfinished ones go to workers."""
+    done = {i: run_one(asdict(cfg)) for i, cfg in enumerate(cfgs) if (Path(cfg.out) / cfg.name / "summary.json").is_file()}
+    todo = [asdict(cfg) for i, cfg in enumerate(cfgs) if i not in done]
+    if not todo:
+        fresh = []
+    elif ray_address:
+        import ray  # optional extra: pip install -r requirements-ray.txt
+        ray.init(address=ray_address, ignore_reinit_error=True)
+        remote = ray.remote(num_cpus=1)(run_one)
+        fresh = ray.get([remote.remote(job) for job in todo])
+    else:
+        with ProcessPoolExecutor(min(workers, len(todo)), mp_context=get_context("spawn")) as pool:
+            fresh = list(pool.map(run_one, todo))
+    fresh = iter(fresh)
+    return [done[i] if i in done else next(fresh) for i in range(len(cfgs))]
+
+
+def mean_std(values: list[float]) -> str:
+    return f"{statistics.fmean(values):.2f} ± {statistics.pstdev(values):.2f}"
+
+
+def table(envs: list[str], seeds: list[int], N: int, base: dict, workers: int, ray_address: str | None,
+          results: Path) -> str:
+    """Run the grid, write results/table1.md and one curve PNG per task; return the table."""
+    base_cfg = gspd.Config(**base)
+    grid = [(env, name, gspd.Config(**{**asdict(base_cfg), "env": env, "seed": seed, "algo": None,
+                                       "agent_opt": AGENT_OPT[gspd.Config(env=env).algo], **over}))
+            for env in envs for name, over in settings(N, base_cfg.horizon).items() for seed in seeds]
+    summaries = run_all([cfg for *_, cfg in grid], workers, ray_address)
+    lines = ["| Environment | Algorithm | Return | Safety | Return, across seeds | Safety, across seeds | seeds | wall time / run |",
+             "|---|---|---|---|---|---|---|---|"]
+    curves: dict[str, dict[str, list[Path]]] = {}
+    for env in envs:
+        for name in settings(N, base_cfg.horizon):
+            runs = [s for (e, n, _), s in zip(grid, summaries) if e == env and n == name]
+            curves.setdefault(env, {})[name] = [Path(s["run_dir"]) for s in runs]
+            # The paper's figure: mean ± std over the last 100 running averages (seed-averaged here).
+            ret = f"{statistics.fmean(s['return_mean'] for s in runs):.2f} ± {statistics.fmean(s['return_std'] for s in runs):.2f}"
+            saf = f"{statistics.fmean(s['safety_mean'] for s in runs):.2f} ± {statistics.fmean(s['safety_std'] for s in runs):.2f}"
+            lines.append(f"| {env} | {name} | {ret} | {saf} | {mean_std([s['return_mean'] for s in runs])} | "
+                         f"{mean_std([s['safety_mean'] for s in runs])} | {len(runs)} | "
+                         f"{statistics.fmean(s['wall_time_s'] for s in runs):.0f} s |")
+    text = "\n".join(lines) + "\n"
+    results.mkdir(parents=True, exist_ok=True)
+    (results / "table1.md").write_text(text)
+    for env, by_setting in curves.items():
+        plot_curves(env, by_setting, results / f"{env}.png", target=1 - base_cfg.delta)
+    return text
+
+
+def plot_curves(env: str, by_setting: dict[str, list[Path]], path: Path, target: float) -> None:
+    """Figures 2-3: running-average return and safety per setting, averaged over seeds."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import numpy as np
+    fig, axes = plt.subplots(1, 2, figsize=(10, 3.6))
+    for name, run_dirs in by_setting.items():
+        rows = [gspd.read_csv(d / "progress.csv") for d in run_dirs]
+        n = min(len(r) for r in rows)
+        for ax, key in zip(axes, ("avg_return", "avg_safety")):
+            ax.plot(np.arange(1, n + 1), np.mean([[row[key] for row in r[:n]] for r in rows], axis=0), label=name)
+    for ax, title in zip(axes, ("running-average return", "running-average safety")):
+        ax.set(title=f"{env}: {title}", xlabel="episode")
+        ax.grid(alpha=0.3)
+    axes[1].axhline(target, color="grey", ls=":", lw=1, label="1 - δ")
+    axes[1].legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
