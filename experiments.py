@@ -120,3 +120,47 @@ def plot_curves(env: str, by_setting: dict[str, list[Path]], path: Path, target:
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
+
+
+def sweep(Ns: list[int], seeds: list[int], base: dict, workers: int, ray_address: str | None, results: Path) -> str:
+    """GSRL-N for each N and seed: results/nsweep.md and nsweep.png (return, safety, gradient variance)."""
+    import numpy as np
+    base_cfg = gspd.Config(**base)
+    keys = [(N, seed) for N in Ns for seed in seeds]
+    cfgs = [gspd.Config(**{**asdict(base_cfg), "N": N, "seed": seed, "agent_opt": AGENT_OPT[base_cfg.algo]})
+            for N, seed in keys]
+    summaries = run_all(cfgs, workers, ray_address)
+    stats = {}  # N -> per-seed (return, safety, median relative and absolute gradient variance over updates)
+    for (N, _), s in zip(keys, summaries):
+        updates = gspd.read_csv(Path(s["run_dir"]) / "updates.csv")
+        rel = float(np.nanmedian([u.get("g_grad_rel_var", np.nan) for u in updates]))
+        var = float(np.nanmedian([u.get("g_grad_var", np.nan) for u in updates]))
+        stats.setdefault(N, []).append((s["return_mean"], s["safety_mean"], rel, var))
+    label = {N: "T" if N == base_cfg.horizon - 1 else str(N) for N in Ns}
+    lines = [f"N sweep on {base_cfg.env}, GSRL-N, {len(seeds)} seed(s); mean ± std across seeds. Gradient variance:",
+             "median over the run's PPO updates of the per-episode REINFORCE estimate of ∇V_g at the behaviour policy.", "",
+             "| N | Return | Safety | relative variance tr Cov / ‖mean‖² | variance tr Cov |", "|---|---|---|---|---|"]
+    for N in Ns:
+        cols = list(zip(*stats[N]))
+        lines.append(f"| {label[N]} | " + " | ".join(mean_std(list(c)) for c in cols) + " |")
+    text = "\n".join(lines) + "\n"
+    results.mkdir(parents=True, exist_ok=True)
+    (results / "nsweep.md").write_text(text)
+
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    fig, axes = plt.subplots(1, 3, figsize=(13, 3.6))
+    titles = ("final return", "final safety", "relative variance of the ∇V_g estimate")
+    for k, (ax, title) in enumerate(zip(axes, titles)):
+        means = [np.mean([row[k] for row in stats[N]]) for N in Ns]
+        stds = [np.std([row[k] for row in stats[N]]) for N in Ns]
+        ax.errorbar(Ns, means, yerr=stds, marker="o", capsize=3)
+        ax.set(title=f"{base_cfg.env}: {title}", xlabel="N", xscale="symlog")
+        ax.set_xticks(Ns, [label[N] for N in Ns])
+        ax.grid(alpha=0.3)
+    axes[2].set_yscale("log")
+    fig.tight_layout()
+    fig.savefig(results / "nsweep.png", dpi=110)
+    plt.close(fig)
+    return text

@@ -497,21 +497,30 @@ def comma_list(kind, valid=None):
     return parse
 
 
+def grid_options(func):
+    """Options shared by the grid commands `table` and `sweep`."""
+    for option in reversed([
+        click.option("--seeds", default="0", show_default=True, callback=comma_list(int), help="Seeds, comma-separated."),
+        click.option("--episodes", type=click.IntRange(min=1), default=3000, show_default=True, help="Episodes per run."),
+        click.option("--horizon", type=click.IntRange(min=1), default=200, show_default=True, help="Episode length T."),
+        click.option("--lam-lr", type=click.FloatRange(min=0), default=Config.lam_lr, show_default=True, help="Dual step size."),
+        click.option("--workers", type=click.IntRange(min=1), default=os.cpu_count(), show_default=True,
+                     help="Local worker processes, one torch thread each."),
+        click.option("--ray", "ray_address", default=None, help="Run on Ray instead: 'auto' or a cluster address."),
+        click.option("--out", default="runs", show_default=True, help="Folder of the run folders (shared storage on a cluster)."),
+        click.option("--results", type=click.Path(file_okay=False, path_type=Path), default=Path("results"),
+                     show_default=True, help="Where the tables and PNGs go."),
+    ]):
+        func = option(func)
+    return func
+
+
 @cli.command("table")
 @click.option("--envs", default=",".join(envs.ENV_NAMES), show_default=True, callback=comma_list(str, envs.ENV_NAMES),
               help="Tasks of the grid, comma-separated.")
-@click.option("--seeds", default="0", show_default=True, callback=comma_list(int), help="Seeds, comma-separated.")
 @click.option("--N", "N", type=click.IntRange(min=0), default=5, show_default=True, help="N of the GSRL row (GSRL-N).")
-@click.option("--episodes", type=click.IntRange(min=1), default=3000, show_default=True, help="Episodes per run.")
-@click.option("--horizon", type=click.IntRange(min=1), default=200, show_default=True, help="Episode length T.")
-@click.option("--lam-lr", type=click.FloatRange(min=0), default=Config.lam_lr, show_default=True, help="Dual step size.")
-@click.option("--workers", type=click.IntRange(min=1), default=os.cpu_count(), show_default=True,
-              help="Local worker processes, one torch thread each.")
-@click.option("--ray", "ray_address", default=None, help="Run on Ray instead: 'auto' or a cluster address.")
-@click.option("--out", default="runs", show_default=True, help="Folder of the run folders (shared storage on a cluster).")
-@click.option("--results", type=click.Path(file_okay=False, path_type=Path), default=Path("results"), show_default=True,
-              help="Where table1.md and the curve PNGs go.")
-def table_cmd(envs, seeds, N, episodes, horizon, lam_lr, workers, ray_address, out, results):
+@grid_options
+def table_cmd(envs, N, seeds, episodes, horizon, lam_lr, workers, ray_address, out, results):
     """Table 1 and Figures 2-3: unconstrained, CSRL (N=0), PSRL (N=T) and GSRL-N on each task and seed.
 
     Finished runs are read back, interrupted ones resume, so the command can be re-run at will. Return
@@ -523,6 +532,22 @@ def table_cmd(envs, seeds, N, episodes, horizon, lam_lr, workers, ray_address, o
         raise click.BadParameter(f"N must be in 0..{horizon - 1}", param_hint="--N")
     base = dict(episodes=episodes, horizon=horizon, lam_lr=lam_lr, out=out, live=False)
     click.echo(experiments.table(list(envs), list(seeds), N, base, workers, ray_address, results))
+
+
+@cli.command("sweep")
+@click.option("--env", type=click.Choice(envs.ENV_NAMES), default="ball-run", show_default=True, help="Task.")
+@click.option("--Ns", "Ns", default="0,1,2,5,10,50,T", show_default=True, callback=comma_list(str),
+              help="Values of N, comma-separated; T is the whole episode (horizon - 1).")
+@grid_options
+def sweep_cmd(env, Ns, seeds, episodes, horizon, lam_lr, workers, ray_address, out, results):
+    """The N sweep: final return and safety of GSRL-N against N, and the variance of the policy-gradient
+    estimate of the constraint term (measured by PPO from its batches; the paper argues it grows with N)."""
+    import experiments
+    Ns = [horizon - 1 if n == "T" else NType().convert(n, None, None) for n in Ns]
+    if not all(0 <= n < horizon for n in Ns):
+        raise click.BadParameter(f"every N must be in 0..{horizon - 1} or T; got {Ns}", param_hint="--Ns")
+    base = dict(env=env, episodes=episodes, horizon=horizon, lam_lr=lam_lr, out=out, live=False)
+    click.echo(experiments.sweep(Ns, list(seeds), base, workers, ray_address, results))
 
 
 if __name__ == "__main__":

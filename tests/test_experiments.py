@@ -14,8 +14,15 @@ def grid(tmp_path, **kw):
     return experiments.table(["ball-run"], [0], 3, {**BASE, "out": str(tmp_path / "runs")}, results=tmp_path / "results", **kw)
 
 
-def test_table_runs_the_four_settings_writes_table_and_curves_and_reads_back(tmp_path):
-    text = grid(tmp_path, workers=2, ray_address=None)
+@pytest.fixture(scope="module")
+def grid_dir(tmp_path_factory):
+    """One tiny grid (4 runs), shared by the tests that read it."""
+    path = tmp_path_factory.mktemp("grid")
+    return path, grid(path, workers=2, ray_address=None)
+
+
+def test_table_runs_the_four_settings_writes_table_and_curves_and_reads_back(grid_dir):
+    tmp_path, text = grid_dir
     rows = [line for line in text.splitlines() if line.startswith("| ball-run")]
     assert [row.split("|")[2].strip() for row in rows] == ["Unconstrained", "CSRL", "PSRL", "GSRL-3"]
     assert (tmp_path / "results" / "table1.md").read_text() == text
@@ -43,3 +50,13 @@ def test_table_through_a_local_ray_instance(tmp_path):
         ray.shutdown()
     assert text.count("| ball-run |") == 4
     assert len(list((tmp_path / "runs").iterdir())) == 4
+
+
+def test_sweep_writes_the_table_and_plot_with_gradient_variance(grid_dir):
+    tmp_path, _ = grid_dir  # N = 0 and N = T are the grid's CSRL and PSRL runs, read back
+    base = {**BASE, "env": "ball-run", "out": str(tmp_path / "runs")}
+    text = experiments.sweep([0, 19], [0], base, workers=2, ray_address=None, results=tmp_path / "results")
+    rows = [line.split("|") for line in text.splitlines() if line.startswith("| ") and line[2] in "0123456789T"]
+    assert [r[1].strip() for r in rows] == ["0", "T"]
+    assert all("nan" not in r[4] for r in rows)  # PPO measured the variance from its batches
+    assert (tmp_path / "results" / "nsweep.png").stat().st_size > 0
