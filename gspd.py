@@ -46,7 +46,7 @@ class Config:
     episodes: int = field(default=3000, metadata={"help": "Training episodes k (the paper: 3000), rounded up to a whole batch of --num-envs."})
     seed: int = field(default=0, metadata={"help": "Seed of networks, exploration and every episode's start state."})
     window: int = field(default=100, metadata={"help": "Episodes in the running averages of return and safety (the paper: 100)."})
-    out: str = field(default="runs", metadata={"help": "Folder that receives the run folder <env>-N<N>-<algo>-s<seed>/."})
+    out: str = field(default="runs", metadata={"help": "Folder that receives the run folder <env>-N<N>-<algo>-s<seed>/ (N<N> reads unconstrained with --unconstrained)."})
     live: bool = field(default=True, metadata={"help": "Live table in a terminal; --no-live prints plain lines."})
     # env
     horizon: int = field(default=200, metadata={"help": "Episode length T in steps (the paper: 200)."})
@@ -216,13 +216,13 @@ def train(cfg: Config, run_dir: Path | None = None, resume: bool = False, on_bat
     torch.set_num_threads(1)
     vec = [envs.make(cfg.env, horizon=cfg.horizon) for _ in range(cfg.num_envs)]
     agent = make_agent(cfg, vec[0].observation_space.shape[0], vec[0].action_space.shape[0])
-    lam, rows = (0.0 if cfg.unconstrained else cfg.lam0), []
-    if resume:
+    lam, rows, update_rows = (0.0 if cfg.unconstrained else cfg.lam0), [], []
+    if resume:  # back to the checkpoint: rows written after it are dropped and made again
         ckpt = torch.load(run_dir / "checkpoint.pt", weights_only=False)
         agent.load_state_dict(ckpt["agent"])
         lam, rows = ckpt["lam"], read_csv(run_dir / "progress.csv")[: ckpt["episode"]]
         update_rows = [u for u in read_csv(run_dir / "updates.csv") if u["episode"] <= ckpt["episode"]]
-    logs = (CsvLog(run_dir / "progress.csv", rows), CsvLog(run_dir / "updates.csv", update_rows if resume else [])) if run_dir else None
+    logs = (CsvLog(run_dir / "progress.csv", rows), CsvLog(run_dir / "updates.csv", update_rows)) if run_dir else None
     stop = {"now": False}
 
     def on_sigint(*_):
