@@ -355,7 +355,9 @@ class Reporter:
         from rich.progress import BarColumn, MofNCompleteColumn, Progress, TimeRemainingColumn
         from rich.table import Table
         self.cfg, self.shown, self.last = cfg, 0, (0, 0.0)
-        self.table = Table(*self.HEADER, title=f"gspd {cfg.name}")
+        self.table = Table(title=f"gspd {cfg.name}")
+        for header in self.HEADER:
+            self.table.add_column(header, justify="right")
         self.progress = Progress("{task.description}", BarColumn(), MofNCompleteColumn(), TimeRemainingColumn())
         self.task = self.progress.add_task("episodes", total=cfg.episodes)
         self.live = Live(Group(self.table, self.progress), refresh_per_second=4) if live else None
