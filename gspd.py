@@ -479,7 +479,8 @@ def eval_cmd(run_dir, episodes):
     cfg = load_config(run_dir)
     res = evaluate(cfg, run_dir, episodes)
     (run_dir / "eval.json").write_text(json.dumps(res, indent=2))
-    verdict = "meets" if res["safe_rate_lower95"] >= res["target"] else "does not demonstrably meet"
+    verdict = ("meets, with 95% confidence," if res["safe_rate_lower95"] >= res["target"] else
+               "falls short of" if res["safe_rate"] < res["target"] else "does not demonstrate")
     click.echo(f"{cfg.name}, {episodes} episodes: return {res['return_mean']:.2f}, cost {res['cost_mean']:.2f}, "
                f"safe {res['safe_rate']:.3f} (95% lower bound {res['safe_rate_lower95']:.3f}): "
                f"{verdict} the target 1 - delta = {res['target']:.2f}")
