@@ -130,19 +130,22 @@ def sweep(Ns: list[int], seeds: list[int], base: dict, workers: int, ray_address
     cfgs = [gspd.Config(**{**asdict(base_cfg), "N": N, "seed": seed, "agent_opt": AGENT_OPT[base_cfg.algo]})
             for N, seed in keys]
     summaries = run_all(cfgs, workers, ray_address)
-    stats = {}  # N -> per-seed (return, safety, median relative and absolute gradient variance over updates)
-    for (N, _), s in zip(keys, summaries):
+    stats = {}  # N -> per seed: return, safety, and over the run's updates: the median relative and absolute
+    for (N, _), s in zip(keys, summaries):  # variance, and the share of batches whose g was not all zero
         updates = gspd.read_csv(Path(s["run_dir"]) / "updates.csv")
-        rel = float(np.nanmedian([u.get("g_grad_rel_var", np.nan) for u in updates]))
-        var = float(np.nanmedian([u.get("g_grad_var", np.nan) for u in updates]))
-        stats.setdefault(N, []).append((s["return_mean"], s["safety_mean"], rel, var))
+        with_signal = [u for u in updates if u.get("g_grad_norm", 0) > 0]
+        rel = float(np.median([u["g_grad_rel_var"] for u in with_signal])) if with_signal else np.nan
+        var = float(np.median([u["g_grad_var"] for u in with_signal])) if with_signal else np.nan
+        stats.setdefault(N, []).append((s["return_mean"], s["safety_mean"], rel, var, len(with_signal) / len(updates)))
     label = {N: "T" if N == base_cfg.horizon - 1 else str(N) for N in Ns}
     lines = [f"N sweep on {base_cfg.env}, GSRL-N, {len(seeds)} seed(s); mean ± std across seeds. Gradient variance:",
-             "median over the run's PPO updates of the per-episode REINFORCE estimate of ∇V_g at the behaviour policy.", "",
-             "| N | Return | Safety | relative variance tr Cov / ‖mean‖² | variance tr Cov |", "|---|---|---|---|---|"]
+             "median over the run's PPO updates of the per-episode REINFORCE estimate of ∇V_g at the behaviour policy,",
+             "over the batches where some g_t was 1 (elsewhere the estimate is exactly 0: no signal at all).", "",
+             "| N | Return | Safety | relative variance tr Cov / ‖mean‖² | variance tr Cov | batches with signal |",
+             "|---|---|---|---|---|---|"]
     for N in Ns:
-        cols = list(zip(*stats[N]))
-        lines.append(f"| {label[N]} | " + " | ".join(mean_std(list(c)) for c in cols) + " |")
+        cols = [[v for v in c if v == v] for c in zip(*stats[N])]  # v == v drops NaN (no signal in a run)
+        lines.append(f"| {label[N]} | " + " | ".join(mean_std(c) if c else "no signal" for c in cols) + " |")
     text = "\n".join(lines) + "\n"
     results.mkdir(parents=True, exist_ok=True)
     (results / "nsweep.md").write_text(text)
@@ -153,8 +156,8 @@ def sweep(Ns: list[int], seeds: list[int], base: dict, workers: int, ray_address
     fig, axes = plt.subplots(1, 3, figsize=(13, 3.6))
     titles = ("final return", "final safety", "relative variance of the ∇V_g estimate")
     for k, (ax, title) in enumerate(zip(axes, titles)):
-        means = [np.mean([row[k] for row in stats[N]]) for N in Ns]
-        stds = [np.std([row[k] for row in stats[N]]) for N in Ns]
+        means = [np.nanmean([row[k] for row in stats[N]]) for N in Ns]
+        stds = [np.nanstd([row[k] for row in stats[N]]) for N in Ns]
         ax.errorbar(Ns, means, yerr=stds, marker="o", capsize=3)
         ax.set(title=f"{base_cfg.env}: {title}", xlabel="N", xscale="symlog")
         ax.set_xticks(Ns, [label[N] for N in Ns])
