@@ -68,6 +68,9 @@ def run_all(cfgs: list[gspd.Config], workers: int, ray_address: str | None) -> l
 
 
 def mean_std(values: list[float]) -> str:
+    """Mean ± std across seeds; with one seed there is no spread to show."""
+    if len(values) == 1:
+        return f"{values[0]:.2f}"
     return f"{statistics.fmean(values):.2f} ± {statistics.pstdev(values):.2f}"
 
 
