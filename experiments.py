@@ -156,9 +156,9 @@ def sweep(Ns: list[int], seeds: list[int], base: dict, workers: int, ray_address
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-    fig, axes = plt.subplots(1, 3, figsize=(13, 3.6))
-    titles = ("final return", "final safety", "relative variance of the ∇V_g estimate")
-    for k, (ax, title) in enumerate(zip(axes, titles)):
+    fig, axes = plt.subplots(1, 4, figsize=(17, 3.6))
+    titles = ("final return", "final safety", "∇V_g estimate: relative variance", "batches with any g_t = 1")
+    for k, (ax, title) in zip((0, 1, 2, 4), zip(axes, titles)):  # stats columns plotted (3, the absolute variance, is not)
         means = [np.nanmean([row[k] for row in stats[N]]) for N in Ns]
         stds = [np.nanstd([row[k] for row in stats[N]]) for N in Ns]
         ax.errorbar(Ns, means, yerr=stds, marker="o", capsize=3)
