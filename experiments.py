@@ -103,11 +103,17 @@ def table(envs: list[str], seeds: list[int], N: int, base: dict, workers: int, r
     return text
 
 
-def plot_curves(env: str, by_setting: dict[str, list[Path]], path: Path, target: float) -> None:
-    """Figures 2-3: running-average return and safety per setting, averaged over seeds."""
+def pyplot():
+    """matplotlib's pyplot, headless; imported only when a grid is drawn."""
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+    return plt
+
+
+def plot_curves(env: str, by_setting: dict[str, list[Path]], path: Path, target: float) -> None:
+    """Figures 2-3: running-average return and safety per setting, averaged over seeds."""
+    plt = pyplot()
     import numpy as np
     fig, axes = plt.subplots(1, 2, figsize=(10, 3.6))
     for name, run_dirs in by_setting.items():
@@ -153,9 +159,7 @@ def sweep(Ns: list[int], seeds: list[int], base: dict, workers: int, ray_address
     results.mkdir(parents=True, exist_ok=True)
     (results / "nsweep.md").write_text(text)
 
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = pyplot()
     fig, axes = plt.subplots(1, 4, figsize=(17, 3.6))
     titles = ("final return", "final safety", "∇V_g estimate: relative variance", "batches with any g_t = 1")
     for k, (ax, title) in zip((0, 1, 2, 4), zip(axes, titles)):  # stats columns plotted (3, the absolute variance, is not)
