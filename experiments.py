@@ -23,7 +23,7 @@ import gspd
 
 # PPO logs the variance of its constraint-gradient estimate (the N sweep plots it; training is unchanged).
 # TD3 takes one gradient step per 4 env steps: at the default of 1 per step a 600k-step car-reach run costs
-# about 16 minutes on this 2-core machine (631 steps/s), against 6 at 0.25 (README, "Results").
+# about 11 minutes on this 2-core machine (885 steps/s, make bench-train), against 6.5 at 0.25 (README, "Results").
 AGENT_OPT = {"ppo": ("measure_g_grad=true",), "td3": ("updates_per_step=0.25",)}
 
 

@@ -5,7 +5,8 @@
 Training steps/s include env stepping, batched inference, the window product, the agent's updates and
 the CSV-free bookkeeping of gspd.train. The raw figure steps the same batch of envs with random actions,
 so the ratio says how much of the loop's time the learning costs. TD3 is timed in its learning phase only
-(after the random warm-up).
+(after the random warm-up); "td3/4" is TD3 with one gradient step per 4 env steps, as the Table 1 grid
+runs it on car-reach.
 """
 import sys
 import time
@@ -46,12 +47,15 @@ def main():
         ("ball-run", "ppo", gspd.Config(env="ball-run", episodes=80)),
         ("car-run", "ppo", gspd.Config(env="car-run", episodes=40)),
         ("ball-run", "td3", gspd.Config(env="ball-run", algo="td3", episodes=24, agent_opt=("warmup_steps=1600",))),
+        ("car-reach", "td3", gspd.Config(env="car-reach", episodes=24, agent_opt=("warmup_steps=1600",))),
+        ("car-reach", "td3/4", gspd.Config(env="car-reach", episodes=40,  # the grid's 1 gradient step per 4 env steps
+                                            agent_opt=("warmup_steps=1600", "updates_per_step=0.25"))),
     ]
-    print(f"{'task':<10} {'algo':<5} {'raw env steps/s':>16} {'training steps/s':>17} {'ratio':>6}")
+    print(f"{'task':<10} {'algo':<6} {'raw env steps/s':>16} {'training steps/s':>17} {'ratio':>6}")
     for name, algo, cfg in cases:
         raw = raw_steps_per_s(name, cfg.num_envs)
-        trained = train_steps_per_s(cfg, skip_steps=1600 if algo == "td3" else 0)
-        print(f"{name:<10} {algo:<5} {raw:>16.0f} {trained:>17.0f} {trained / raw:>6.2f}", flush=True)
+        trained = train_steps_per_s(cfg, skip_steps=1600 if cfg.algo == "td3" else 0)
+        print(f"{name:<10} {algo:<6} {raw:>16.0f} {trained:>17.0f} {trained / raw:>6.2f}", flush=True)
 
 
 if __name__ == "__main__":
