@@ -37,6 +37,7 @@ import envs
 from agents import PPO, TD3, PPOConfig, TD3Config
 
 ALGOS = ("ppo", "td3")
+DUALS = ("sgd", "pid")
 
 
 @dataclass(frozen=True)
@@ -58,6 +59,10 @@ class Config:
     lam0: float = field(default=0.0, metadata={"help": "Initial dual variable lam^0 (the paper: 0)."})
     lam_lr: float = field(default=0.02, metadata={"help": "Dual step size eta_lam of Algorithm 1, line 10 (not given in the paper; chosen by experiment, see README)."})
     lam_max: float | None = field(default=None, metadata={"help": "Optional cap on lam, so a run that cannot be made safe does not blow up [default: no cap]."})
+    dual: str = field(default="sgd", metadata={"help": "Dual update: sgd is the paper's projected step (Algorithm 1, line 10); pid adds proportional and derivative terms on a running average of S (Stooke et al., 2020), with the paper's step as its integral term."})
+    pid_kp: float = field(default=1.0, metadata={"help": "PID dual: gain on the error (1 - delta) - S_avg."})
+    pid_kd: float = field(default=0.0, metadata={"help": "PID dual: gain on the error's rise since the last episode."})
+    pid_avg: float = field(default=0.95, metadata={"help": "PID dual: S_avg <- pid_avg * S_avg + (1 - pid_avg) * S, about 1/(1 - pid_avg) episodes."})
     # agent
     algo: str | None = field(default=None, metadata={"help": "RL-Algo of Algorithm 1 [default: ppo, td3 on car-reach, as in the paper]."})
     agent_opt: tuple[str, ...] = field(default=(), metadata={"help": "Agent hyper-parameter as NAME=VALUE, repeatable, e.g. --agent-opt hidden=64 (the fields of PPOConfig / TD3Config in agents/)."})
@@ -69,11 +74,13 @@ class Config:
                 raise ValueError(msg)
         need(self.env in envs.ENV_NAMES, f"env must be one of {', '.join(envs.ENV_NAMES)}; got {self.env!r}")
         need(self.algo in (None, *ALGOS), f"algo must be one of {', '.join(ALGOS)}; got {self.algo!r}")
+        need(self.dual in DUALS, f"dual must be one of {', '.join(DUALS)}; got {self.dual!r}")
         for name in ("episodes", "horizon", "window", "num_envs"):
             need(getattr(self, name) >= 1, f"{name} must be >= 1; got {getattr(self, name)}")
         need(0 <= self.N < self.horizon, f"N must be in 0..{self.horizon - 1} (horizon-1, or the letter T); got {self.N}")
         need(0 < self.delta < 1, f"delta must be in the open interval (0, 1); got {self.delta}")
-        for name in ("lam0", "lam_lr"):
+        need(0 <= self.pid_avg < 1, f"pid_avg must be in [0, 1); got {self.pid_avg}")
+        for name in ("lam0", "lam_lr", "pid_kp", "pid_kd"):
             need(getattr(self, name) >= 0, f"{name} must be >= 0; got {getattr(self, name)}")
         need(self.lam_max is None or self.lam_max >= self.lam0, f"lam_max must be >= lam0 ({self.lam0}); got {self.lam_max}")
         if self.algo is None:  # resolve the paper's default once, so config.json records what ran
@@ -130,6 +137,44 @@ def dual_step(lam: float, S: float, delta: float, lr: float, lam_max: float | No
     """Algorithm 1, line 10: lam <- [lam - lr * (S - (1 - delta))]_+, optionally capped at lam_max."""
     lam = max(0.0, lam - lr * (S - (1.0 - delta)))
     return lam if lam_max is None else min(lam, lam_max)
+
+
+class Dual:
+    """The dual variable lam, stepped once per finished episode with its safety S (Algorithm 1, lines 9-10).
+
+    sgd: the paper's projected step, lam <- [lam - eta * (S - (1 - delta))]_+ (`dual_step`).
+    pid: the PID Lagrangian of Stooke, Achiam & Abbeel (2020), on the error e = (1 - delta) - S:
+        I     <- [I + eta * e]_+             the integral term: the paper's step, also capped at lam_max,
+                                             so it cannot wind up past what lam may take
+        S_avg <- a * S_avg + (1 - a) * S,    e_avg = (1 - delta) - S_avg
+        lam   =  clip(I + Kp * e_avg + Kd * max(0, e_avg - e_avg_before), 0, lam_max)
+    The P term raises lam at once while episodes are unsafe and takes it back as soon as they are safe,
+    so the integral need not carry the whole response; the D term reacts only to safety falling.
+    With Kp = Kd = 0, lam = I: exactly the sgd step.
+    """
+
+    def __init__(self, cfg: Config):
+        self.cfg, self.integral, self.s_avg = cfg, cfg.lam0, 1.0 - cfg.delta  # S_avg starts with no error
+        self.kp, self.kd = (cfg.pid_kp, cfg.pid_kd) if cfg.dual == "pid" else (0.0, 0.0)
+        self.lam = 0.0 if cfg.unconstrained else cfg.lam0
+
+    def step(self, S: float) -> float:
+        cfg = self.cfg
+        if cfg.unconstrained:  # lam stays 0: plain RL
+            return self.lam
+        self.integral = dual_step(self.integral, S, cfg.delta, cfg.lam_lr, cfg.lam_max)
+        error_before = (1.0 - cfg.delta) - self.s_avg
+        self.s_avg = cfg.pid_avg * self.s_avg + (1.0 - cfg.pid_avg) * S
+        error = (1.0 - cfg.delta) - self.s_avg
+        lam = self.integral + self.kp * error + self.kd * max(0.0, error - error_before)
+        self.lam = min(max(0.0, lam), math.inf if cfg.lam_max is None else cfg.lam_max)
+        return self.lam
+
+    def state_dict(self) -> dict:
+        return {"integral": self.integral, "s_avg": self.s_avg, "lam": self.lam}
+
+    def load_state_dict(self, d: dict) -> None:
+        self.integral, self.s_avg, self.lam = d["integral"], d["s_avg"], d["lam"]
 
 
 def clopper_pearson_lower(k: int, n: int, alpha: float = 0.05) -> float:
@@ -216,11 +261,12 @@ def train(cfg: Config, run_dir: Path | None = None, resume: bool = False, on_bat
     torch.set_num_threads(1)
     vec = [envs.make(cfg.env, horizon=cfg.horizon) for _ in range(cfg.num_envs)]
     agent = make_agent(cfg, vec[0].observation_space.shape[0], vec[0].action_space.shape[0])
-    lam, rows, update_rows = (0.0 if cfg.unconstrained else cfg.lam0), [], []
+    dual, rows, update_rows = Dual(cfg), [], []
     if resume:  # back to the checkpoint: rows written after it are dropped and made again
         ckpt = torch.load(run_dir / "checkpoint.pt", weights_only=False)
         agent.load_state_dict(ckpt["agent"])
-        lam, rows = ckpt["lam"], read_csv(run_dir / "progress.csv")[: ckpt["episode"]]
+        dual.load_state_dict(ckpt["dual"])
+        rows = read_csv(run_dir / "progress.csv")[: ckpt["episode"]]
         update_rows = [u for u in read_csv(run_dir / "updates.csv") if u["episode"] <= ckpt["episode"]]
     logs = (CsvLog(run_dir / "progress.csv", rows), CsvLog(run_dir / "updates.csv", update_rows)) if run_dir else None
     stop = {"now": False}
@@ -237,7 +283,7 @@ def train(cfg: Config, run_dir: Path | None = None, resume: bool = False, on_bat
             k = len(rows)
             seeds = [episode_seed(cfg.seed, 0, k + i) for i in range(cfg.num_envs)]
             # lines 2-8: roll out with lam^k frozen, the agent updating on r + lam^k * g when ready
-            lam_k = lam
+            lam_k = dual.lam
             ret, cost, S, g_sum, updates = rollout(vec, agent, seeds, False, cfg.N, learn=lam_k)
             for i in range(cfg.num_envs):
                 row = dict(episode=k + i + 1, steps=steps + (i + 1) * cfg.horizon, **{"return": float(ret[i])},
@@ -248,8 +294,7 @@ def train(cfg: Config, run_dir: Path | None = None, resume: bool = False, on_bat
                            avg_cost=float(np.mean([q["cost"] for q in recent])),
                            time=elapsed0 + time.perf_counter() - t0)
                 rows.append(row)
-                if not cfg.unconstrained:                                       # lines 9-10: dual step with S
-                    lam = dual_step(lam, float(S[i]), cfg.delta, cfg.lam_lr, cfg.lam_max)
+                dual.step(float(S[i]))                                          # lines 9-10: dual step with S
             steps += cfg.num_envs * cfg.horizon
             if logs:
                 logs[0].write(rows[-cfg.num_envs:])
@@ -257,11 +302,11 @@ def train(cfg: Config, run_dir: Path | None = None, resume: bool = False, on_bat
                     logs[1].write([{"episode": len(rows), "updates": len(updates),
                                     **{key: float(np.mean([u[key] for u in updates])) for key in updates[0]}}])
                 if len(rows) // CHECKPOINT_EVERY > k // CHECKPOINT_EVERY:
-                    save_checkpoint(run_dir, agent, lam, len(rows))
+                    save_checkpoint(run_dir, agent, dual, len(rows))
             if on_batch:
                 on_batch(rows)
         if logs:  # not on an abort: mid-batch state is not a place to resume from
-            save_checkpoint(run_dir, agent, lam, len(rows))
+            save_checkpoint(run_dir, agent, dual, len(rows))
     finally:
         signal.signal(signal.SIGINT, old_handler)
         for env in vec:
@@ -299,10 +344,10 @@ def read_csv(path: Path) -> list[dict]:
         return [{k: (int(v) if k in ints else float(v)) for k, v in row.items()} for row in csv.DictReader(f)]
 
 
-def save_checkpoint(run_dir: Path, agent, lam: float, episode: int) -> None:
-    """Agent (networks, optimizers, normaliser, RNG states), lam and the episode count, written atomically."""
+def save_checkpoint(run_dir: Path, agent, dual: Dual, episode: int) -> None:
+    """Agent (networks, optimizers, normaliser, RNG states), the dual's state and the episode count, written atomically."""
     tmp = run_dir / "checkpoint.pt.tmp"
-    torch.save({"agent": agent.state_dict(), "lam": lam, "episode": episode}, tmp)
+    torch.save({"agent": agent.state_dict(), "dual": dual.state_dict(), "lam": dual.lam, "episode": episode}, tmp)
     os.replace(tmp, run_dir / "checkpoint.pt")
 
 
@@ -405,7 +450,7 @@ class NType(click.ParamType):
 
 def config_options(func):
     """One Click option per Config field, so every default and help text exists once."""
-    special = {"env": click.Choice(envs.ENV_NAMES), "algo": click.Choice(ALGOS), "N": NType()}
+    special = {"env": click.Choice(envs.ENV_NAMES), "algo": click.Choice(ALGOS), "dual": click.Choice(DUALS), "N": NType()}
     for f in reversed(fields(Config)):
         flag = "--" + f.name.replace("_", "-")
         if f.type.startswith("tuple"):

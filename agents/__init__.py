@@ -1,4 +1,4 @@
-"""Hand-written RL agents for gspd; both train on r + λ·g, formed with the λ passed to update()."""
+"""Hand-written RL agents for gspd; both value r and g with critics of their own and weigh them with the λ passed to update()."""
 
 from __future__ import annotations
 

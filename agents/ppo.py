@@ -1,16 +1,23 @@
-"""PPO with the clipped surrogate (Schulman et al., 2017), CleanRL's details, Spinning Up's time limits.
+"""PPO with the clipped surrogate (Schulman et al., 2017), CleanRL's details, Spinning Up's time limits,
+and the reward and the constraint valued by two critics (the PPO-Lagrangian layout).
 
 Policy π_θ(a|s) = N(μ_θ(s), diag σ²) with σ a free parameter (state-independent). One update uses a
 rollout of `rollout_steps` steps from each of `num_envs` envs; s'_t is the TRUE next observation.
 
-    training reward  r̃_t = (r_t + λ·g_t) / σ_G       λ: the value passed to update(), formed now
-                                                       σ_G: running std of discounted returns
-    TD error         δ_t = r̃_t + γ·(1 − term_t)·V(s'_t) − V(s_t)
+    signals          r̃_t = r_t / σ_G   (σ_G: running std of discounted returns of r)
+                     g̃_t = (1 − γ)·g_t (so V_g's network predicts a discounted fraction in [0, 1])
+    two critics      V_r fitted to r̃, V_g to g̃, each with its own GAE (below); λ appears in neither
+    TD error         δ_t = x_t + γ·(1 − term_t)·V(s'_t) − V(s_t)      for x = r̃ with V_r, x = g̃ with V_g
                      (a truncation keeps the bootstrap V(s'_t): the time limit is not part of the task)
     GAE              Â_t = δ_t + γ·λ_GAE·(1 − done_t)·Â_{t+1},   done_t = term_t or trunc_t
-    value target     R_t = Â_t + V(s_t)
+    value targets    R_t = Â_t + V(s_t), per critic
+    policy advantage Â_t = (z(Â^r_t) + λ·c(Â^g_t)/(1 − γ)) / (1 + λ)      λ: the value passed to update()
+                     z: standardised per minibatch, c: centred per minibatch (see `combine`)
     ratio            ρ_t = π_θ(a_t|s_t) / π_old(a_t|s_t)
-    loss             −E[min(ρ_t Â_t, clip(ρ_t, 1−ε, 1+ε) Â_t)] + c_v·½E[(V(s_t) − R_t)²] − c_e·E[H(π_θ)]
+    loss             −E[min(ρ_t Â_t, clip(ρ_t, 1−ε, 1+ε) Â_t)] + c_v·½E[Σ_critics (V(s_t) − R_t)²] − c_e·E[H(π_θ)]
+
+The advantage is linear in the reward, so this still maximises r + λ·g (Algorithm 1, line 3), with λ
+measured against the reward advantage's spread instead of the reward's raw scale.
 """
 
 from __future__ import annotations
@@ -21,6 +28,8 @@ from dataclasses import dataclass, field
 import numpy as np
 import torch
 from torch import nn
+
+from .stacked import StackedMLP
 
 
 @dataclass(frozen=True)
@@ -38,9 +47,9 @@ class PPOConfig:
     max_grad_norm: float = field(default=0.5, metadata={"help": "global gradient-norm clip"})
     ent_coef: float = field(default=0.0, metadata={"help": "entropy bonus coefficient c_e"})
     vf_coef: float = field(default=0.5, metadata={"help": "value-loss coefficient c_v"})
-    hidden: int = field(default=64, metadata={"help": "width of the two tanh layers of actor and critic"})
+    hidden: int = field(default=64, metadata={"help": "width of the two tanh layers of the actor and each critic"})
     obs_clip: float = field(default=10.0, metadata={"help": "normalised observations clipped to ±obs_clip"})
-    scale_reward: bool = field(default=True, metadata={"help": "divide r + λg by a running std of discounted returns"})
+    scale_reward: bool = field(default=True, metadata={"help": "divide r by a running std of its discounted returns"})
     measure_g_grad: bool = field(default=False, metadata={"help": "report the spread of the ∇V_g estimate (g_grad_*)"})
 
 
@@ -71,6 +80,19 @@ def discounted_returns(rewards: np.ndarray, done: np.ndarray, gamma: float) -> n
         out[t] = running
         running = np.where(done[t], 0.0, running)
     return out
+
+
+def combine(adv_r: torch.Tensor, adv_g: torch.Tensor, lam: float) -> torch.Tensor:
+    """The policy's advantage for r + λ·g from the two critics' advantages of one minibatch.
+
+    The reward's advantage is standardised first, so λ weighs the constraint against a unit-spread
+    reward signal whatever the task's reward scale: the λ the dual must reach is O(1) on every task,
+    not the 10-40 that raw ball-run rewards need. The constraint's advantage (in safe windows) is only
+    centred: once almost every window is safe it is near zero, and scaling it up would turn noise into
+    a gradient. Dividing by 1 + λ keeps the step size bounded as λ grows (OmniSafe's PPO-Lagrangian).
+    """
+    adv_r = (adv_r - adv_r.mean()) / (adv_r.std() + 1e-8)
+    return (adv_r + lam * (adv_g - adv_g.mean())) / (1.0 + lam)
 
 
 class RunningMeanStd:
@@ -161,8 +183,8 @@ class PPO:
         with torch.random.fork_rng(devices=[]):  # seeded init without touching the global RNG
             torch.manual_seed(seed)
             self.actor = Actor(obs_dim, act_dim, cfg.hidden)
-            self.critic = _mlp(obs_dim, cfg.hidden, 1, out_gain=1.0)
-        self.optimizer = torch.optim.Adam([*self.actor.parameters(), *self.critic.parameters()],
+            self.critics = StackedMLP(2, [obs_dim, cfg.hidden, cfg.hidden, 1], nn.Tanh, gains=[np.sqrt(2), np.sqrt(2), 1.0])
+        self.optimizer = torch.optim.Adam([*self.actor.parameters(), *self.critics.parameters()],
                                           lr=cfg.lr, eps=cfg.adam_eps, fused=True)
         self.gen = torch.Generator().manual_seed(seed)  # action noise and minibatch shuffling
         self.obs_rms = RunningMeanStd((obs_dim,))
@@ -196,65 +218,75 @@ class PPO:
     def ready(self) -> bool:
         return self.buffer.full()
 
+    @torch.no_grad()
+    def advantages(self) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+        """GAE advantages, value targets and values of the buffer, each (2, T, E): [0] for r̃, [1] for g̃.
+
+        The two signals are brought to O(1) scales for their critics; λ is not used until the policy
+        loss. The networks and the normaliser are unchanged since the rollout, so the values computed
+        now, batched, are those of the behaviour policy's time.
+        """
+        cfg, buf = self.cfg, self.buffer
+        rewards = buf.rewards
+        if cfg.scale_reward:  # the running std moves here, once per rollout
+            done = buf.terminated | buf.truncated
+            self.ret_rms.update(discounted_returns(rewards, done, cfg.gamma).reshape(-1))
+            rewards = rewards / np.float32(np.sqrt(self.ret_rms.var + 1e-8))
+        signals = torch.stack([torch.as_tensor(rewards), torch.as_tensor(buf.g) * (1 - cfg.gamma)])
+        terminated, truncated = torch.as_tensor(buf.terminated), torch.as_tensor(buf.truncated)
+        values = self.critics(self._normalise(buf.obs).flatten(0, 1)).view(signals.shape)
+        next_values = self.critics(self._normalise(buf.next_obs).flatten(0, 1)).view(signals.shape)
+        advantages = torch.stack([gae(x, v, nv, terminated, truncated, cfg.gamma, cfg.gae_lambda)
+                                  for x, v, nv in zip(signals, values, next_values)])
+        return advantages, advantages + values, values
+
     def update(self, lam: float) -> dict[str, float]:
         cfg, buf = self.cfg, self.buffer
         if cfg.anneal_lr:
             for group in self.optimizer.param_groups:
                 group["lr"] = cfg.lr * max(0.0, 1.0 - self.updates / cfg.total_updates)
 
-        # Training reward with the λ of this moment; then rescaled so the critic sees O(1) targets
-        # (returns here span 0..3000 as λ grows). One global scale keeps the advantages' ranking intact.
-        rewards = buf.rewards + np.float32(lam) * buf.g
-        if cfg.scale_reward:
-            done = buf.terminated | buf.truncated
-            self.ret_rms.update(discounted_returns(rewards, done, cfg.gamma).reshape(-1))
-            rewards = rewards / np.float32(np.sqrt(self.ret_rms.var + 1e-8))
-
-        # Old log-probs and values come from the networks as they were during the rollout (unchanged
-        # since, and so is the normaliser), so computing them now, batched, equals storing them at act().
-        obs, next_obs = self._normalise(buf.obs), self._normalise(buf.next_obs)
-        actions = torch.as_tensor(buf.actions)
+        obs, actions = self._normalise(buf.obs), torch.as_tensor(buf.actions)
+        advantages, returns, values = self.advantages()
         with torch.no_grad():
-            values = self.critic(obs).squeeze(-1)
-            next_values = self.critic(next_obs).squeeze(-1)
             old_logp = self.actor.dist(obs).log_prob(actions).sum(-1)
-            advantages = gae(torch.as_tensor(rewards), values, next_values, torch.as_tensor(buf.terminated),
-                             torch.as_tensor(buf.truncated), cfg.gamma, cfg.gae_lambda)
-            returns = advantages + values
         g_stats = self._g_grad_stats(obs, actions) if cfg.measure_g_grad else {}  # at the behaviour policy
 
-        b_obs, b_actions = obs.flatten(0, 1), actions.flatten(0, 1)
-        b_logp, b_adv, b_returns = old_logp.flatten(), advantages.flatten(), returns.flatten()
+        b_obs, b_actions, b_logp = obs.flatten(0, 1), actions.flatten(0, 1), old_logp.flatten()
+        b_adv, b_returns = advantages.flatten(1), returns.flatten(1)                 # (2, T·E)
         n = b_obs.shape[0]
-        totals = {"policy_loss": 0.0, "value_loss": 0.0, "entropy": 0.0, "approx_kl": 0.0, "clip_frac": 0.0}
+        totals = dict.fromkeys(("policy_loss", "value_loss_r", "value_loss_g", "entropy", "approx_kl", "clip_frac"), 0.0)
         for _ in range(cfg.update_epochs):
             for mb in torch.randperm(n, generator=self.gen).chunk(cfg.num_minibatches):
                 dist = self.actor.dist(b_obs[mb])
                 logratio = dist.log_prob(b_actions[mb]).sum(-1) - b_logp[mb]
                 ratio = logratio.exp()
-                mb_adv = (b_adv[mb] - b_adv[mb].mean()) / (b_adv[mb].std() + 1e-8)
+                mb_adv = combine(b_adv[0, mb], b_adv[1, mb] / (1 - cfg.gamma), lam)
                 policy_loss = torch.max(-mb_adv * ratio,
                                         -mb_adv * ratio.clamp(1 - cfg.clip_coef, 1 + cfg.clip_coef)).mean()
-                value_loss = 0.5 * (self.critic(b_obs[mb]).squeeze(-1) - b_returns[mb]).pow(2).mean()
+                value_losses = 0.5 * (self.critics(b_obs[mb]) - b_returns[:, mb]).pow(2).mean(-1)  # (2,)
                 entropy = dist.entropy().sum(-1).mean()
-                loss = policy_loss + cfg.vf_coef * value_loss - cfg.ent_coef * entropy
+                loss = policy_loss + cfg.vf_coef * value_losses.sum() - cfg.ent_coef * entropy
 
                 self.optimizer.zero_grad()
                 loss.backward()
-                nn.utils.clip_grad_norm_([*self.actor.parameters(), *self.critic.parameters()], cfg.max_grad_norm)
+                for net in (self.actor, self.critics):  # apart, so λ cannot reach the critics through the clip
+                    nn.utils.clip_grad_norm_(net.parameters(), cfg.max_grad_norm)
                 self.optimizer.step()
 
                 with torch.no_grad():
                     totals["policy_loss"] += policy_loss.item()
-                    totals["value_loss"] += value_loss.item()
+                    totals["value_loss_r"] += value_losses[0].item()
+                    totals["value_loss_g"] += value_losses[1].item()
                     totals["entropy"] += entropy.item()
                     totals["approx_kl"] += ((ratio - 1) - logratio).mean().item()  # low-variance KL estimator
                     totals["clip_frac"] += ((ratio - 1).abs() > cfg.clip_coef).float().mean().item()
 
         stats = {k: v / (cfg.update_epochs * cfg.num_minibatches) for k, v in totals.items()}
-        var_returns = b_returns.var().item()
-        stats["explained_var"] = float("nan") if var_returns == 0 else \
-            1.0 - (b_returns - values.flatten()).var().item() / var_returns
+        for name, ret, value in zip(("r", "g"), b_returns, values.flatten(1)):
+            var_returns = ret.var().item()
+            stats[f"explained_var_{name}"] = float("nan") if var_returns == 0 else \
+                1.0 - (ret - value).var().item() / var_returns
         stats["reward_scale"] = float(np.sqrt(self.ret_rms.var)) if cfg.scale_reward else 1.0
         stats.update(g_stats)
 
@@ -300,7 +332,7 @@ class PPO:
 
     def state_dict(self) -> dict:
         return copy.deepcopy({
-            "actor": self.actor.state_dict(), "critic": self.critic.state_dict(),
+            "actor": self.actor.state_dict(), "critics": self.critics.state_dict(),
             "optimizer": self.optimizer.state_dict(), "obs_rms": self.obs_rms.state_dict(),
             "ret_rms": self.ret_rms.state_dict(), "gen": self.gen.get_state(), "updates": self.updates,
             "buffer": self.buffer.state_dict(),
@@ -309,7 +341,7 @@ class PPO:
     def load_state_dict(self, d: dict) -> None:
         d = copy.deepcopy(d)
         self.actor.load_state_dict(d["actor"])
-        self.critic.load_state_dict(d["critic"])
+        self.critics.load_state_dict(d["critics"])
         self.optimizer.load_state_dict(d["optimizer"])
         self.obs_rms.load_state_dict(d["obs_rms"])
         self.ret_rms.load_state_dict(d["ret_rms"])

@@ -1,16 +1,20 @@
 """TD3: twin delayed deep deterministic policy gradient (Fujimoto et al., 2018), following the author's
-algorithm step by step. Actions live in [-1, 1], so every noise scale is in action units.
+algorithm step by step, with the reward and the constraint valued by critics of their own (the
+TD3-Lagrangian layout). Actions live in [-1, 1], so every noise scale is in action units.
 
-    training reward  r̃ = r + λ·g         λ: the value passed to update(), so each replayed transition
-                                           is scored with today's λ, not the one it was collected under
+    four critics     Q_r1, Q_r2 for the reward r, Q_g1, Q_g2 for the window product g
     target action    ã = clip(μ'(s') + clip(ε, −c, c), −1, 1),  ε ~ N(0, σ̃²)    target policy smoothing
-    critic target    y = r̃ + γ·(1 − term)·min(Q'_1(s', ã), Q'_2(s', ã))        clipped double Q
+    critic targets   y_r = r + γ·(1 − term)·min(Q'_r1(s', ã), Q'_r2(s', ã))      clipped double Q, per signal
+                     y_g = g + γ·(1 − term)·min(Q'_g1(s', ã), Q'_g2(s', ã))
                      (only a termination zeroes the bootstrap; a time-limit truncation does not)
-    critic loss      E[(Q_1(s, a) − y)²] + E[(Q_2(s, a) − y)²]
-    actor loss       −E[Q_1(s, μ(s))], every `policy_delay` critic steps, followed by
+    critic loss      Σ_i E[(Q_ri(s, a) − y_r)²] + Σ_i E[(Q_gi(s, a) − y_g)²]
+    actor loss       −E[Q_r1(s, μ(s)) + λ·Q_g1(s, μ(s))] / (1 + λ), every `policy_delay` critic steps,
+                     λ: the value passed to update(), the only place it enters; followed by
     target nets      θ' ← τ·θ + (1 − τ)·θ'
     behaviour        a = clip(μ(s) + N(0, σ²), −1, 1), uniform in [-1, 1] for the first warmup_steps
 
+Since Q_r + λ·Q_g is the value of r + λ·g, the actor still maximises Algorithm 1's reward, and a stored
+transition never has to be re-scored when λ moves: the critics learn r and g, which λ does not change.
 No observation normaliser, as in the author's code: with a replay buffer, a moving normaliser would
 silently change the meaning of every stored transition.
 """
@@ -24,6 +28,8 @@ import numpy as np
 import torch
 import torch.nn.functional as F
 from torch import nn
+
+from .stacked import StackedMLP
 
 
 @dataclass(frozen=True)
@@ -49,31 +55,22 @@ def _mlp(n_in: int, hidden: int, n_out: int) -> nn.Sequential:
                          nn.Linear(hidden, n_out))
 
 
-class TwinCritic(nn.Module):
-    """Q_1 and Q_2, two independent networks stored as one stack: each layer multiplies a (2, B, ·)
-    batch by (2, ·, ·) weights, half the small ops of two separate MLPs (op overhead dominates on CPU)."""
+class Critics(nn.Module):
+    """Q_r1, Q_r2, Q_g1, Q_g2 of (s, a): four independent networks as one stack; forward gives (2, 2, B),
+    indexed [signal (r, g), twin, batch]."""
 
     def __init__(self, obs_dim: int, act_dim: int, hidden: int):
         super().__init__()
-        sizes = [obs_dim + act_dim, hidden, hidden, 1]
-        self.weights, self.biases = nn.ParameterList(), nn.ParameterList()
-        for n_in, n_out in zip(sizes[:-1], sizes[1:]):
-            bound = n_in**-0.5  # the distribution of nn.Linear's default init
-            self.weights.append(nn.Parameter(torch.empty(2, n_in, n_out).uniform_(-bound, bound)))
-            self.biases.append(nn.Parameter(torch.empty(2, 1, n_out).uniform_(-bound, bound)))
+        self.nets = StackedMLP(4, [obs_dim + act_dim, hidden, hidden, 1], nn.ReLU)
 
-    def forward(self, obs: torch.Tensor, action: torch.Tensor) -> torch.Tensor:  # -> (2, B): Q_1, Q_2
-        x = torch.cat([obs, action], dim=-1).expand(2, -1, -1)
-        for i, (w, b) in enumerate(zip(self.weights, self.biases)):
-            x = torch.baddbmm(b, x, w)
-            x = x.relu() if i < len(self.weights) - 1 else x
-        return x.squeeze(-1)
+    def forward(self, obs: torch.Tensor, action: torch.Tensor) -> torch.Tensor:
+        return self.nets(torch.cat([obs, action], dim=-1)).view(2, 2, -1)
 
 
 # ---- replay buffer ------------------------------------------------------------------------------
 
 class ReplayBuffer:
-    """Float32 ring buffer; r and g kept apart so the training reward can be formed at sampling time."""
+    """Float32 ring buffer of transitions; r and g kept apart, one for each pair of critics."""
 
     FIELDS = ("obs", "actions", "rewards", "g", "terminated", "next_obs")
 
@@ -114,17 +111,17 @@ class TD3:
         with torch.random.fork_rng(devices=[]):  # seeded init without touching the global RNG
             torch.manual_seed(seed)
             self.actor = nn.Sequential(_mlp(obs_dim, cfg.hidden, act_dim), nn.Tanh())
-            self.critic = TwinCritic(obs_dim, act_dim, cfg.hidden)
-        self.actor_target, self.critic_target = copy.deepcopy(self.actor), copy.deepcopy(self.critic)
+            self.critics = Critics(obs_dim, act_dim, cfg.hidden)
+        self.actor_target, self.critics_target = copy.deepcopy(self.actor), copy.deepcopy(self.critics)
         self.actor_opt = torch.optim.Adam(self.actor.parameters(), lr=cfg.lr, fused=True)
-        self.critic_opt = torch.optim.Adam(self.critic.parameters(), lr=cfg.lr, fused=True)
+        self.critic_opt = torch.optim.Adam(self.critics.parameters(), lr=cfg.lr, fused=True)
         self.rng = np.random.default_rng(seed)          # warm-up actions, exploration noise, minibatches
         self.gen = torch.Generator().manual_seed(seed)  # target-smoothing noise
         self.buffer = ReplayBuffer(cfg.buffer_size, obs_dim, act_dim)
         self.stored = 0      # transitions stored so far (keeps counting past the capacity)
         self.credit = 0.0    # gradient steps owed: updates_per_step × transitions since the last update
         self.critic_steps = 0
-        self.last_stats = {"critic_loss": float("nan"), "actor_loss": float("nan"), "q": float("nan")}
+        self.last_stats = dict.fromkeys(("critic_loss", "actor_loss", "q_r", "q_g"), float("nan"))
 
     def act(self, obs: np.ndarray, deterministic: bool = False) -> np.ndarray:
         if not deterministic and self.stored < self.cfg.warmup_steps:
@@ -152,42 +149,45 @@ class TD3:
         return (self.actor_target(next_obs) + noise).clamp(-1.0, 1.0)
 
     @torch.no_grad()
-    def td_target(self, rewards, g, terminated, next_obs, lam: float) -> torch.Tensor:
-        q_next = self.critic_target(next_obs, self.target_actions(next_obs)).min(dim=0).values
-        return rewards + lam * g + self.cfg.gamma * (1.0 - terminated) * q_next
+    def td_targets(self, rewards, g, terminated, next_obs) -> torch.Tensor:
+        """(2, B): y_r and y_g, each bootstrapped from the smaller of its two target critics."""
+        q_next = self.critics_target(next_obs, self.target_actions(next_obs)).min(dim=1).values
+        return torch.stack([rewards, g]) + self.cfg.gamma * (1.0 - terminated) * q_next
 
     def update(self, lam: float) -> dict[str, float]:
         cfg = self.cfg
         steps = round(self.credit)
         self.credit -= steps
-        critic_losses, actor_losses, qs = [], [], []
+        critic_losses, actor_losses, q_r, q_g = [], [], [], []
         for _ in range(steps):
             idx = self.rng.integers(0, self.buffer.size, cfg.batch_size)
             obs, actions, rewards, g, terminated, next_obs = self.buffer.sample(idx)
-            y = self.td_target(rewards, g, terminated, next_obs, lam)
-            q = self.critic(obs, actions)
-            critic_loss = 2 * F.mse_loss(q, y.expand_as(q))  # = mse(Q_1, y) + mse(Q_2, y)
+            y = self.td_targets(rewards, g, terminated, next_obs)
+            q = self.critics(obs, actions)                                        # (2, 2, B)
+            critic_loss = 4 * F.mse_loss(q, y[:, None].expand_as(q))              # the sum of four MSEs
             self.critic_opt.zero_grad()
             critic_loss.backward()
             self.critic_opt.step()
             self.critic_steps += 1
             critic_losses.append(critic_loss.item())
-            qs.append(q[0].mean().item())
+            q_r.append(q[0, 0].mean().item())
+            q_g.append(q[1, 0].mean().item())
 
-            # Delayed policy update: the actor follows a critic that has had time to settle.
+            # Delayed policy update: the actor follows critics that have had time to settle.
             if self.critic_steps % cfg.policy_delay == 0:
-                actor_loss = -self.critic(obs, self.actor(obs))[0].mean()  # Q_1 only, as the paper
+                q_pi = self.critics(obs, self.actor(obs))[:, 0]                    # Q_r1, Q_g1, as the paper's Q_1
+                actor_loss = -(q_pi[0] + lam * q_pi[1]).mean() / (1.0 + lam)
                 self.actor_opt.zero_grad()
                 actor_loss.backward()
                 self.actor_opt.step()
                 actor_losses.append(actor_loss.item())
                 with torch.no_grad():
-                    for net, target in ((self.actor, self.actor_target), (self.critic, self.critic_target)):
+                    for net, target in ((self.actor, self.actor_target), (self.critics, self.critics_target)):
                         for p, p_target in zip(net.parameters(), target.parameters()):
                             p_target.lerp_(p, cfg.tau)
 
         # A call without an actor step (possible with few envs) repeats the latest actor loss.
-        for key, values in (("critic_loss", critic_losses), ("actor_loss", actor_losses), ("q", qs)):
+        for key, values in (("critic_loss", critic_losses), ("actor_loss", actor_losses), ("q_r", q_r), ("q_g", q_g)):
             if values:
                 self.last_stats[key] = float(np.mean(values))
         return {**self.last_stats, "grad_steps": float(steps)}
@@ -195,8 +195,8 @@ class TD3:
     def state_dict(self) -> dict:
         # Deep copies, so the checkpoint does not change as training goes on (the buffer copies itself).
         return {**copy.deepcopy({
-            "actor": self.actor.state_dict(), "critic": self.critic.state_dict(),
-            "actor_target": self.actor_target.state_dict(), "critic_target": self.critic_target.state_dict(),
+            "actor": self.actor.state_dict(), "critics": self.critics.state_dict(),
+            "actor_target": self.actor_target.state_dict(), "critics_target": self.critics_target.state_dict(),
             "actor_opt": self.actor_opt.state_dict(), "critic_opt": self.critic_opt.state_dict(),
             "rng": self.rng.bit_generator.state, "gen": self.gen.get_state(), "stored": self.stored,
             "credit": self.credit, "critic_steps": self.critic_steps, "last_stats": self.last_stats,
@@ -204,7 +204,7 @@ class TD3:
 
     def load_state_dict(self, d: dict) -> None:
         d = {**copy.deepcopy({k: v for k, v in d.items() if k != "buffer"}), "buffer": d["buffer"]}
-        for name in ("actor", "critic", "actor_target", "critic_target", "actor_opt", "critic_opt"):
+        for name in ("actor", "critics", "actor_target", "critics_target", "actor_opt", "critic_opt"):
             getattr(self, name).load_state_dict(d[name])
         self.rng.bit_generator.state = d["rng"]
         self.gen.set_state(d["gen"])

@@ -1,6 +1,6 @@
-"""agents/: the math by hand (GAE with a termination and a truncation, TD targets, the spread of PPO's
-∇V_g estimate), learning on a tiny point mass, the replay ring, target smoothing, checkpoints and
-determinism. CPU only, no pybullet."""
+"""agents/: the math by hand (GAE with a termination and a truncation, both critics' advantages, TD targets,
+the spread of PPO's ∇V_g estimate), λ reaching only the policy's loss, learning on a tiny point mass, the
+replay ring, target smoothing, checkpoints and determinism. CPU only, no pybullet."""
 
 import io
 
@@ -9,7 +9,7 @@ import pytest
 import torch
 
 from agents import PPO, TD3, PPOConfig, TD3Config
-from agents.ppo import gae
+from agents.ppo import combine, gae
 from agents.td3 import ReplayBuffer
 
 torch.set_num_threads(1)
@@ -64,9 +64,8 @@ def train(agent, num_envs: int, env_steps: int, lam: float = 0.0, g_fn=None, see
     return obs
 
 
-def params(agent) -> list[torch.Tensor]:
-    return [p.detach().clone() for p in agent.actor.parameters()] + \
-           [p.detach().clone() for p in agent.critic.parameters()]
+def params(agent, nets=("actor", "critics")) -> list[torch.Tensor]:
+    return [p.detach().clone() for net in nets for p in getattr(agent, net).parameters()]
 
 
 def same(a: list[torch.Tensor], b: list[torch.Tensor]) -> bool:
@@ -120,7 +119,7 @@ def test_agent_learns_point_mass(make, num_envs, env_steps):
     assert trained > no_skill + 0.6 * (best - no_skill), (trained, no_skill, best)
 
 
-# ---- λ is applied at update time -------------------------------------------------------------------
+# ---- λ is applied at update time, in the policy's loss only -------------------------------------------------------------------
 
 def g_near_origin(obs: np.ndarray) -> np.ndarray:
     return (np.abs(obs[:, 0]) < 0.3).astype(np.float32)
@@ -130,24 +129,86 @@ def g_near_origin(obs: np.ndarray) -> np.ndarray:
     (lambda: PPO(1, 1, 4, SMALL_PPO, seed=0), 40),
     (lambda: TD3(1, 1, 4, SMALL_TD3, seed=0), 110),
 ], ids=["ppo", "td3"])
-def test_lam_passed_to_update_changes_training(make, env_steps):
+def test_lam_passed_to_update_changes_the_policy(make, env_steps):
     runs = {}
-    for lam, g_fn in ((0.0, g_near_origin), (5.0, g_near_origin), (0.0, None), (5.0, None)):
+    for lam in (0.0, 5.0):
         agent = make()
-        train(agent, 4, env_steps, lam=lam, g_fn=g_fn)
-        runs[lam, g_fn is None] = params(agent)
-    assert not same(runs[0.0, False], runs[5.0, False])  # λ reaches the targets ...
-    assert same(runs[0.0, True], runs[5.0, True])        # ... and only through g (here g ≡ 0)
+        train(agent, 4, env_steps, lam=lam, g_fn=g_near_origin)
+        runs[lam] = params(agent, ["actor"])
+    assert not same(runs[0.0], runs[5.0])
 
 
-def test_td3_target_is_reward_plus_lam_g_at_update_time():
+def test_ppo_advantages_of_both_critics_by_hand():
+    # One env, 3 steps, truncated at t = 2; γ = λ_GAE = 0.5; no reward scaling; each critic set to a
+    # constant: V_r ≡ 2 and V_g ≡ 0.25 (in g̃ = (1 − γ)·g units, as its network predicts).
+    agent = PPO(1, 1, 1, PPOConfig(rollout_steps=3, gamma=0.5, gae_lambda=0.5, scale_reward=False, hidden=4), seed=0)
+    with torch.no_grad():
+        agent.critics.weights[-1].zero_()
+        agent.critics.biases[-1].copy_(torch.tensor([2.0, 0.25]).view(2, 1, 1))
+    buf = agent.buffer
+    buf.rewards[:, 0], buf.g[:, 0], buf.truncated[2, 0], buf.t = [1, 0, 3], [1, 1, 0], True, 3
+    advantages, returns, values = agent.advantages()
+    # r: δ = r + .5·2 − 2 = [0, −1, 2] (the truncation bootstraps), Â = [0 + .25·(−1 + .25·2), −1 + .25·2, 2]
+    assert torch.allclose(advantages[0, :, 0], torch.tensor([-0.125, -0.5, 2.0]))
+    # g̃ = .5·g = [.5, .5, 0]: δ = g̃ + .5·.25 − .25 = [.375, .375, −.125], Â = [.375 + .25·.34375, .34375, −.125]
+    assert torch.allclose(advantages[1, :, 0], torch.tensor([0.4609375, 0.34375, -0.125]))
+    assert torch.allclose(returns, advantages + values) and torch.allclose(values[:, :, 0], torch.tensor([[2.0] * 3, [0.25] * 3]))
+
+
+def test_combine_standardises_the_reward_centres_the_constraint_and_weighs_by_lam():
+    adv_r, adv_g = torch.tensor([1.0, 2.0, 3.0]), torch.tensor([0.0, 0.0, 3.0])
+    assert torch.allclose(combine(adv_r, adv_g, 0.0), torch.tensor([-1.0, 0.0, 1.0]))        # λ = 0: the reward alone
+    assert torch.allclose(combine(adv_r, adv_g, 3.0), (torch.tensor([-1.0, 0.0, 1.0]) + 3 * torch.tensor([-1.0, -1.0, 2.0])) / 4)
+    assert torch.allclose(combine(adv_r, 2 * adv_g, 1e9), 2 * (adv_g - 1), atol=1e-6)        # λ → ∞: the constraint alone
+
+
+def filled_ppo(seed: int = 0) -> PPO:
+    """A PPO agent with one full rollout of the point mass (g near the origin), ready to update."""
+    agent = PPO(1, 1, 4, SMALL_PPO, seed=seed)
+    train(agent, 4, SMALL_PPO.rollout_steps - 1, g_fn=g_near_origin)  # stops one step short of the update
+    env = PointMass(4, 9)
+    obs = env.reset()
+    action = agent.act(obs)
+    next_obs, reward, terminated, truncated = env.step(action)
+    agent.store(obs, action, reward, g_near_origin(next_obs), terminated, truncated, next_obs)
+    assert agent.ready()
+    return agent
+
+
+def test_ppo_lam_enters_only_the_policy_loss():
+    # advantages() takes no λ, so both critics' targets cannot depend on it; neither can their update,
+    # since the actor's gradient is clipped apart from theirs.
+    runs = {}
+    for lam in (0.0, 5.0):
+        agent = filled_ppo()
+        agent.update(lam)
+        runs[lam] = agent
+    assert same(params(runs[0.0], ["critics"]), params(runs[5.0], ["critics"]))     # both critics: bit-identical
+    assert not same(params(runs[0.0], ["actor"]), params(runs[5.0], ["actor"]))      # the policy: not
+
+
+def test_td3_critics_ignore_lam_and_only_the_actor_step_differs():
     agent = TD3(3, 2, 1, TD3Config(hidden=16, policy_noise=0.0), seed=0)
     rewards, g = torch.tensor([1.0, 2.0, 3.0]), torch.tensor([1.0, 0.0, 1.0])
     terminated, next_obs = torch.tensor([0.0, 0.0, 1.0]), torch.randn(3, 3)
-    y0 = agent.td_target(rewards, g, terminated, next_obs, lam=0.0)
-    y7 = agent.td_target(rewards, g, terminated, next_obs, lam=7.0)
-    assert torch.allclose(y7 - y0, 7.0 * g)
-    assert y0[2] == rewards[2]  # a termination drops the bootstrap
+    y = agent.td_targets(rewards, g, terminated, next_obs)
+    q_next = agent.critics_target(next_obs, agent.target_actions(next_obs)).min(dim=1).values
+    assert torch.allclose(y, torch.stack([rewards, g]) + 0.99 * (1 - terminated) * q_next)
+    assert torch.equal(y[:, 2], torch.tensor([3.0, 1.0]))  # a termination drops the bootstrap
+
+    cfg = TD3Config(hidden=16, batch_size=8, warmup_steps=32, policy_delay=2)
+    runs = {}
+    for lam in (0.0, 5.0):
+        agent, rng = TD3(3, 2, 4, cfg, seed=0), np.random.default_rng(0)
+        for _ in range(8):  # 32 transitions: the warm-up, then learning is due
+            obs = rng.normal(size=(4, 3)).astype(np.float32)
+            agent.store(obs, agent.act(obs), rng.normal(size=4), (rng.random(4) < 0.5).astype(np.float32),
+                        np.zeros(4, bool), np.zeros(4, bool), obs + 0.1)
+        agent.credit = 2.0  # exactly one delayed cycle: two critic steps, then one actor step
+        agent.update(lam)
+        runs[lam] = agent
+    assert same(params(runs[0.0], ["critics", "critics_target"]), params(runs[5.0], ["critics", "critics_target"]))
+    assert not same(params(runs[0.0], ["actor"]), params(runs[5.0], ["actor"]))
 
 
 # ---- the spread of the ∇V_g estimate (PPO's measure_g_grad) ------------------------------------------

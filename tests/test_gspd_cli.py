@@ -70,6 +70,8 @@ def test_a_new_run_never_overwrites_an_old_one(tmp_path):
     (["--episodes", "0"], ">= 1"),
     (["--lam-lr", "-0.1"], ">= 0"),
     (["--agent-opt", "bogus=1"], "valid:"),
+    (["--dual", "adam"], "'sgd', 'pid'"),
+    (["--pid-avg", "1"], "[0, 1)"),
 ])
 def test_bad_input_exits_2_names_the_range_and_writes_nothing(tmp_path, args, expected):
     res = run(args, tmp_path / "out")
@@ -86,7 +88,7 @@ def test_resume_and_eval_of_what_is_not_a_run(tmp_path):
     assert list((tmp_path / "empty").iterdir()) == []
 
 
-@pytest.mark.parametrize("algo", [[], TD3_TINY], ids=["ppo", "td3"])
+@pytest.mark.parametrize("algo", [[], TD3_TINY, ["--dual", "pid", "--pid-kd", "2"]], ids=["ppo", "td3", "ppo-pid"])
 def test_sigint_then_resume_equals_an_uninterrupted_run(tmp_path, monkeypatch, algo):
     args = ["--env", "ball-run", *TINY, "--episodes", "12", *algo]
     assert run(args, tmp_path / "straight").exit_code == 0

@@ -8,7 +8,7 @@ import itertools
 import numpy as np
 import pytest
 
-from gspd import clopper_pearson_lower, dual_step, safety_window, window_step
+from gspd import Config, Dual, clopper_pearson_lower, dual_step, safety_window, window_step
 
 T = 7
 SEQUENCES = np.array(list(itertools.product([0, 1], repeat=T)), dtype=bool)  # all 2^T indicator sequences
@@ -80,6 +80,35 @@ def test_dual_step_sign_projection_and_cap():
     for S in [1] * 19 + [0]:
         lam = dual_step(lam, S, delta=0.05, lr=0.1)
     assert lam == pytest.approx(1.0)
+
+
+def test_pid_dual_without_p_and_d_is_exactly_the_papers_step():
+    S_seq = (np.random.default_rng(0).random(300) < 0.7).astype(float)
+    for lam0, lam_max in ((0.0, None), (2.0, 2.5)):
+        cfg = dict(lam0=lam0, lam_lr=0.1, lam_max=lam_max)
+        sgd, pid = Dual(Config(**cfg)), Dual(Config(**cfg, dual="pid", pid_kp=0.0, pid_kd=0.0))
+        lam = lam0
+        for S in S_seq:
+            lam = dual_step(lam, S, delta=0.05, lr=0.1, lam_max=lam_max)
+            assert sgd.step(S) == pid.step(S) == lam  # bit for bit
+
+
+def test_pid_dual_responds_at_once_and_lets_go_at_once():
+    cfg = dict(lam_lr=0.01, pid_avg=0.5, pid_kp=2.0)
+    sgd, pid = Dual(Config(**cfg)), Dual(Config(**cfg, dual="pid", pid_kd=4.0))
+    for _ in range(3):  # unsafe: the error (1 - delta) - S_avg climbs towards 0.95
+        sgd.step(0.0), pid.step(0.0)
+    e = 0.95 - 0.11875  # S_avg: 0.95 -> .475 -> .2375 -> .11875
+    assert pid.lam == pytest.approx(pid.integral + 2.0 * e + 4.0 * (0.2375 - 0.11875))
+    assert pid.integral == pytest.approx(sgd.lam) and pid.lam > 10 * sgd.lam  # P and D on top of the same integral
+    for _ in range(6):  # safe again: the P term falls with S_avg, the D term is 0 once safety rises
+        pid.step(1.0)
+    assert pid.lam < pid.integral + 2.0 * 0.05 * 1.0 and pid.lam < 0.1
+
+
+def test_unconstrained_dual_stays_at_zero():
+    dual = Dual(Config(unconstrained=True, lam0=3.0, dual="pid"))
+    assert [dual.step(S) for S in (0.0, 0.0, 1.0)] == [0.0, 0.0, 0.0]
 
 
 @pytest.mark.parametrize("name", DISTRIBUTIONS)
