@@ -89,7 +89,10 @@ class Config:
         self.agent_config()
 
     def agent_config(self) -> PPOConfig | TD3Config:
-        """The agent's hyper-parameters: its defaults, PPO's rollout set to one episode, then --agent-opt."""
+        """The agent's hyper-parameters: its defaults, PPO's rollout set to one episode, then --agent-opt.
+
+        PPO's annealed learning rate reaches 0 at the run's last update, unless total_updates is given.
+        """
         kind = PPOConfig if self.algo == "ppo" else TD3Config
         types = {f.name: type(f.default) for f in fields(kind)}
         opts = {"rollout_steps": self.horizon} if kind is PPOConfig else {}  # updates fall on episode boundaries
@@ -98,6 +101,8 @@ class Config:
             if key not in types:
                 raise ValueError(f"agent-opt {key!r} is not a {kind.__name__} field; valid: {', '.join(types)}")
             opts[key] = value.lower() in ("1", "true", "yes") if types[key] is bool else types[key](value)
+        if kind is PPOConfig and "total_updates" not in opts:
+            opts["total_updates"] = -(-self.episodes * self.horizon // (self.num_envs * opts["rollout_steps"]))
         return kind(**opts)
 
     @property

@@ -1,23 +1,24 @@
 """PPO with the clipped surrogate (Schulman et al., 2017), CleanRL's details, Spinning Up's time limits,
-and the reward and the constraint valued by two critics (the PPO-Lagrangian layout).
+and the reward and the constraint valued by two critics of their own (the PPO-Lagrangian layout).
 
 Policy π_θ(a|s) = N(μ_θ(s), diag σ²) with σ a free parameter (state-independent). One update uses a
 rollout of `rollout_steps` steps from each of `num_envs` envs; s'_t is the TRUE next observation.
 
-    signals          r̃_t = r_t / σ_G   (σ_G: running std of discounted returns of r)
-                     g̃_t = (1 − γ)·g_t (so V_g's network predicts a discounted fraction in [0, 1])
-    two critics      V_r fitted to r̃, V_g to g̃, each with its own GAE (below); λ appears in neither
-    TD error         δ_t = x_t + γ·(1 − term_t)·V(s'_t) − V(s_t)      for x = r̃ with V_r, x = g̃ with V_g
+    critic signals   r̃_t = r_t / σ_G            σ_G: running std of discounted returns of r
+                     h̃_t = (1 − γ)·(1 − g_t)     the windows lost; V_h's network predicts a fraction in [0, 1]
+    TD error         δ_t = x_t + γ·(1 − term_t)·V(s'_t) − V(s_t)     x = r̃ with V_r, x = h̃ with V_h
                      (a truncation keeps the bootstrap V(s'_t): the time limit is not part of the task)
     GAE              Â_t = δ_t + γ·λ_GAE·(1 − done_t)·Â_{t+1},   done_t = term_t or trunc_t
-    value targets    R_t = Â_t + V(s_t), per critic
-    policy advantage Â_t = (z(Â^r_t) + λ·c(Â^g_t)/(1 − γ)) / (1 + λ)      λ: the value passed to update()
-                     z: standardised per minibatch, c: centred per minibatch (see `combine`)
+    value targets    R_t = Â_t + V(s_t), per critic; λ appears in neither
+    policy advantage Â_t = z(σ_G·Â^r_t − λ·Â^h_t / (1 − γ))    λ: the value passed to update()
+                     z: standardised per minibatch (`combine`)
     ratio            ρ_t = π_θ(a_t|s_t) / π_old(a_t|s_t)
     loss             −E[min(ρ_t Â_t, clip(ρ_t, 1−ε, 1+ε) Â_t)] + c_v·½E[Σ_critics (V(s_t) − R_t)²] − c_e·E[H(π_θ)]
 
-The advantage is linear in the reward, so this still maximises r + λ·g (Algorithm 1, line 3), with λ
-measured against the reward advantage's spread instead of the reward's raw scale.
+Advantages are linear in the reward, and Σ_t (1 − g_t) = T − Σ_t g_t, so σ_G·Â^r − λ·Â^h/(1 − γ) is the
+advantage of r + λ·g: the policy maximises Algorithm 1's reward with the paper's λ. The second critic
+values 1 − g rather than g because it is 0 wherever the policy is safe: its errors stay small exactly
+where most of the episode is, and λ multiplies them.
 """
 
 from __future__ import annotations
@@ -83,16 +84,16 @@ def discounted_returns(rewards: np.ndarray, done: np.ndarray, gamma: float) -> n
 
 
 def combine(adv_r: torch.Tensor, adv_g: torch.Tensor, lam: float) -> torch.Tensor:
-    """The policy's advantage for r + λ·g from the two critics' advantages of one minibatch.
+    """The policy's advantage for r + λ·g, from the two critics' advantages of one minibatch, each in
+    its signal's own units (r per step, g per step): weighted literally, then standardised together.
 
-    The reward's advantage is standardised first, so λ weighs the constraint against a unit-spread
-    reward signal whatever the task's reward scale: the λ the dual must reach is O(1) on every task,
-    not the 10-40 that raw ball-run rewards need. The constraint's advantage (in safe windows) is only
-    centred: once almost every window is safe it is near zero, and scaling it up would turn noise into
-    a gradient. Dividing by 1 + λ keeps the step size bounded as λ grows (OmniSafe's PPO-Lagrangian).
+    So λ means what it means in the paper. Standardising the reward's advantage alone before adding
+    λ·Â_g (OmniSafe's layout) divides it by a spread that shrinks as its critic converges: the
+    constraint's weight then falls during the run and the dual has to chase it (measured: README).
+    Any positive factor, such as OmniSafe's 1/(1 + λ), cancels in the standardisation.
     """
-    adv_r = (adv_r - adv_r.mean()) / (adv_r.std() + 1e-8)
-    return (adv_r + lam * (adv_g - adv_g.mean())) / (1.0 + lam)
+    adv = adv_r + lam * adv_g
+    return (adv - adv.mean()) / (adv.std() + 1e-8)
 
 
 class RunningMeanStd:
@@ -195,6 +196,9 @@ class PPO:
             raise ValueError("anneal_lr needs total_updates > 0")
         self._sampled: np.ndarray | None = None  # the last unclipped sample, for store()
 
+    def reward_scale(self) -> float:
+        return float(np.sqrt(self.ret_rms.var + 1e-8)) if self.cfg.scale_reward else 1.0
+
     def _normalise(self, obs: np.ndarray) -> torch.Tensor:
         z = (obs - self.obs_rms.mean) / np.sqrt(self.obs_rms.var + 1e-8)
         return torch.as_tensor(np.clip(z, -self.cfg.obs_clip, self.cfg.obs_clip), dtype=torch.float32)
@@ -232,7 +236,7 @@ class PPO:
             done = buf.terminated | buf.truncated
             self.ret_rms.update(discounted_returns(rewards, done, cfg.gamma).reshape(-1))
             rewards = rewards / np.float32(np.sqrt(self.ret_rms.var + 1e-8))
-        signals = torch.stack([torch.as_tensor(rewards), torch.as_tensor(buf.g) * (1 - cfg.gamma)])
+        signals = torch.stack([torch.as_tensor(rewards), torch.as_tensor(1 - buf.g) * (1 - cfg.gamma)])
         terminated, truncated = torch.as_tensor(buf.terminated), torch.as_tensor(buf.truncated)
         values = self.critics(self._normalise(buf.obs).flatten(0, 1)).view(signals.shape)
         next_values = self.critics(self._normalise(buf.next_obs).flatten(0, 1)).view(signals.shape)
@@ -261,7 +265,7 @@ class PPO:
                 dist = self.actor.dist(b_obs[mb])
                 logratio = dist.log_prob(b_actions[mb]).sum(-1) - b_logp[mb]
                 ratio = logratio.exp()
-                mb_adv = combine(b_adv[0, mb], b_adv[1, mb] / (1 - cfg.gamma), lam)
+                mb_adv = combine(b_adv[0, mb] * self.reward_scale(), -b_adv[1, mb] / (1 - cfg.gamma), lam)
                 policy_loss = torch.max(-mb_adv * ratio,
                                         -mb_adv * ratio.clamp(1 - cfg.clip_coef, 1 + cfg.clip_coef)).mean()
                 value_losses = 0.5 * (self.critics(b_obs[mb]) - b_returns[:, mb]).pow(2).mean(-1)  # (2,)
