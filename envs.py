@@ -257,8 +257,10 @@ class Run(_Task):
     """§5.1: run along +x between |y| = 2, potential -60 * |p - (1000, 0)|, speed limit v_lim."""
 
     def _build(self):
-        if self.render_mode:  # boundary lines from x = 0 to 22; the cost holds for all x
-            _boxes(self.c, [((11, 0.05, 0.01), (11, y, 0.01), 0) for y in (-2, 2)], YELLOW, False)
+        if self.render_mode:  # boundary lines from x = 0 to 50 (the cost holds for all x), and a
+            # centre line dashed every metre, so that speed shows on the uniform floor
+            _boxes(self.c, [((25, 0.05, 0.01), (25, y, 0.01), 0) for y in (-2, 2)], YELLOW, False)
+            _boxes(self.c, [((0.25, 0.03, 0.01), (x + 0.25, 0, 0.01), 0) for x in range(50)], GREY, False)
         return _floor(self.c, 250)
 
     def _place(self, rng):

@@ -84,11 +84,9 @@ def table(envs: list[str], seeds: list[int], N: int, base: dict, workers: int, r
     summaries = run_all([cfg for *_, cfg in grid], workers, ray_address)
     lines = ["| Environment | Algorithm | Return | Safety | Return, across seeds | Safety, across seeds | seeds | wall time / run |",
              "|---|---|---|---|---|---|---|---|"]
-    curves: dict[str, dict[str, list[Path]]] = {}
     for env in envs:
         for name in settings(N, base_cfg.horizon):
             runs = [s for (e, n, _), s in zip(grid, summaries) if e == env and n == name]
-            curves.setdefault(env, {})[name] = [Path(s["run_dir"]) for s in runs]
             # The paper's figure: mean ± std over the last 100 running averages (seed-averaged here).
             ret = f"{statistics.fmean(s['return_mean'] for s in runs):.2f} ± {statistics.fmean(s['return_std'] for s in runs):.2f}"
             saf = f"{statistics.fmean(s['safety_mean'] for s in runs):.2f} ± {statistics.fmean(s['safety_std'] for s in runs):.2f}"
@@ -98,8 +96,8 @@ def table(envs: list[str], seeds: list[int], N: int, base: dict, workers: int, r
     text = "\n".join(lines) + "\n"
     results.mkdir(parents=True, exist_ok=True)
     (results / "table1.md").write_text(text)
-    for env, by_setting in curves.items():
-        plot_curves(env, by_setting, results / f"{env}.png", target=1 - base_cfg.delta)
+    for env in envs:
+        plot_runs([Path(s["run_dir"]) for (e, *_), s in zip(grid, summaries) if e == env], results / f"{env}.png")
     return text
 
 
@@ -111,24 +109,58 @@ def pyplot():
     return plt
 
 
-def plot_curves(env: str, by_setting: dict[str, list[Path]], path: Path, target: float) -> None:
-    """Figures 2-3: running-average return and safety per setting, averaged over seeds."""
-    plt = pyplot()
+def setting_name(cfg: gspd.Config) -> str:
+    """The name Table 1 gives a run's setting."""
+    if cfg.unconstrained:
+        return "Unconstrained"
+    return "CSRL" if cfg.N == 0 else "PSRL" if cfg.N == cfg.horizon - 1 else f"GSRL-{cfg.N}"
+
+
+def plot_runs(run_dirs: list[Path], path: Path) -> list[str]:
+    """Figures 2-3 for any run folders: running-average return and safety, and λ, against episodes.
+
+    Runs that differ only in seed are one setting: a line for their mean and a band from their min to
+    their max, so one bad seed shows as a band, not as a plateau no run had. Each label names the
+    setting, what else tells it apart from the others, and its seed count; the format follows `path`'s
+    extension (png, svg, pdf). Returns the labels, in the legend's order.
+    """
     import numpy as np
-    fig, axes = plt.subplots(1, 2, figsize=(10, 3.6))
-    for name, run_dirs in by_setting.items():
-        rows = [gspd.read_csv(d / "progress.csv") for d in run_dirs]
-        n = min(len(r) for r in rows)
-        for ax, key in zip(axes, ("avg_return", "avg_safety")):
-            ax.plot(np.arange(1, n + 1), np.mean([[row[key] for row in r[:n]] for r in rows], axis=0), label=name)
-    for ax, title in zip(axes, ("running-average return", "running-average safety")):
-        ax.set(title=f"{env}: {title}", xlabel="episode")
+    runs = [(gspd.load_config(d), gspd.read_csv(d / "progress.csv")) for d in dict.fromkeys(run_dirs)]
+    groups: dict[tuple, list] = {}  # settings, in order of first appearance
+    for cfg, rows in runs:
+        key = tuple(sorted((k, str(v)) for k, v in asdict(cfg).items() if k not in ("seed", "out", "live")))
+        groups.setdefault(key, []).append((cfg, rows))
+    varying = {k for k, *_ in set().union(*groups) if len({dict(key)[k] for key in groups}) > 1}
+    envs = {cfg.env for cfg, _ in runs}
+    plt = pyplot()
+    fig, axes = plt.subplots(1, 3, figsize=(15, 3.6))
+    labels = []
+    for members in groups.values():
+        cfg = members[0][0]
+        seeds = len({c.seed for c, _ in members})
+        label = ", ".join([cfg.env] * ("env" in varying) + [setting_name(cfg)]
+                          + [f"{k}={getattr(cfg, k)}" for k in sorted(varying - {"env", "N", "unconstrained"})]
+                          + [f"{seeds} seed{'s' * (seeds > 1)}"])
+        labels.append(label)
+        n = min(len(rows) for _, rows in members)
+        episode = np.arange(1, n + 1)
+        for ax, key in zip(axes, ("avg_return", "avg_safety", "lam")):
+            values = np.array([[row[key] for row in rows[:n]] for _, rows in members])
+            line, = ax.plot(episode, values.mean(axis=0), lw=1.2, label=label)
+            if len(members) > 1:
+                ax.fill_between(episode, values.min(axis=0), values.max(axis=0), color=line.get_color(), alpha=0.2, lw=0)
+    where = f"{envs.pop()}: " if len(envs) == 1 else ""
+    for ax, title in zip(axes, ("running-average return", "running-average safety", "λ")):
+        ax.set(title=where + title, xlabel="episode")
         ax.grid(alpha=0.3)
-    axes[1].axhline(target, color="grey", ls=":", lw=1, label="1 - δ")
+    axes[1].set_ylim(-0.03, 1.03)
+    for delta in sorted({cfg.delta for cfg, _ in runs}):
+        axes[1].axhline(1 - delta, color="grey", ls=":", lw=1, label=f"1 − δ = {1 - delta:.2f}")
     axes[1].legend(fontsize=8)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
+    return labels
 
 
 def sweep(Ns: list[int], seeds: list[int], base: dict, workers: int, ray_address: str | None, results: Path) -> str:

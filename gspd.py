@@ -19,6 +19,7 @@ the batch's start; after the batch, one dual step per finished episode, in order
 from __future__ import annotations
 
 import csv
+import itertools
 import json
 import math
 import os
@@ -176,16 +177,16 @@ def make_agent(cfg: Config, obs_dim: int, act_dim: int):
     return (PPO if cfg.algo == "ppo" else TD3)(obs_dim, act_dim, cfg.num_envs, cfg.agent_config(), seed=cfg.seed)
 
 
-def rollout(vec, agent, seeds: list[int], deterministic: bool, N: int, learn=None):
+def rollout(vec, agent, seeds: list[int], deterministic: bool, N: int, learn=None, on_step=None):
     """Run one lockstep batch of episodes; return per-episode (return, cost, S, sum_t g_t) and the stats
     of the agent's updates. With `learn = lam`, transitions go to the agent (reward and g apart) and it
-    updates when ready.
+    updates when ready. `on_step(t, r, c)` is called after every step t = 1..T (eval --gif films there).
     """
     obs = np.stack([env.reset(seed=s)[0] for env, s in zip(vec, seeds)])
     n = len(vec)
     ret, cost, g_sum, safe_run = np.zeros(n), np.zeros(n), np.zeros(n), np.zeros(n, dtype=np.int64)
     S, updates = np.ones(n, dtype=bool), []
-    while True:
+    for t in itertools.count(1):
         action = agent.act(obs, deterministic=deterministic)
         steps = [env.step(a) for env, a in zip(vec, action)]
         next_obs = np.stack([st[0] for st in steps])
@@ -197,6 +198,8 @@ def rollout(vec, agent, seeds: list[int], deterministic: bool, N: int, learn=Non
         safe_run, g = window_step(safe_run, s, N)         # g_t, eq. (5)
         S &= s                                            # S = prod_t s_t (line 9)
         ret, cost, g_sum = ret + r, cost + c, g_sum + g
+        if on_step is not None:
+            on_step(t, r, c)
         if learn is not None:
             agent.store(obs, action, r, g, terminated, truncated, next_obs)   # line 4: r and g kept apart
             if agent.ready():
@@ -323,15 +326,23 @@ def load_config(run_dir: Path) -> Config:
     return Config(**json.loads((run_dir / "config.json").read_text()))
 
 
-def evaluate(cfg: Config, run_dir: Path, episodes: int) -> dict:
-    """Run the saved policy deterministically on fresh start states; exact bound on P(episode safe)."""
+def evaluate(cfg: Config, run_dir: Path, episodes: int, film: Film | None = None) -> dict:
+    """Run the saved policy deterministically on fresh start states; exact bound on P(episode safe).
+
+    With a `film`, the envs of its episodes render too: the visual-only markers leave the physics
+    bit-identical, and filming inside the batch keeps the policy's batched arithmetic, so the film
+    shows exactly the episodes evaluated.
+    """
     torch.set_num_threads(1)
-    vec = [envs.make(cfg.env, horizon=cfg.horizon) for _ in range(cfg.num_envs)]
+    vec = [envs.make(cfg.env, horizon=cfg.horizon, render_mode="rgb_array" if film and i < film.episodes else None)
+           for i in range(cfg.num_envs)]
     agent = make_agent(cfg, vec[0].observation_space.shape[0], vec[0].action_space.shape[0])
-    agent.load_state_dict(torch.load(run_dir / "checkpoint.pt", weights_only=False)["agent"])
+    ckpt = torch.load(run_dir / "checkpoint.pt", weights_only=False)
+    agent.load_state_dict(ckpt["agent"])
     rets, costs, safes = [], [], []
     for k in range(0, episodes, cfg.num_envs):
-        ret, cost, S, _, _ = rollout(vec, agent, [episode_seed(cfg.seed, 1, k + i) for i in range(cfg.num_envs)], True, cfg.N)
+        ret, cost, S, _, _ = rollout(vec, agent, [episode_seed(cfg.seed, 1, k + i) for i in range(cfg.num_envs)], True,
+                                     cfg.N, on_step=film.batch(vec, k, ckpt["lam"]) if film else None)
         rets += list(ret); costs += list(cost); safes += list(S)
     for env in vec:
         env.close()
@@ -343,6 +354,65 @@ def evaluate(cfg: Config, run_dir: Path, episodes: int) -> dict:
 
 
 # ---------------------------------------------------------------------------------------------- rendering
+
+GIF_EVERY, GIF_MS = 2, 50  # a frame every second step (1/30 s simulated), shown 50 ms: 2/3 of real time
+
+
+class Film:
+    """The first `episodes` episodes of an evaluation as captioned frames, for `eval --gif`.
+
+    Every GIF_EVERY-th step (and the last), each filmed env renders itself, its task's markers
+    included, above a caption: step, return so far, the checkpoint's λ, speed and the episode's
+    safety so far. The caption turns red when a step since the previous frame was unsafe.
+    """
+
+    CAPTION_H, RED, GREY = 44, (170, 20, 30), (40, 40, 40)
+
+    def __init__(self, cfg: Config, episodes: int):
+        import matplotlib
+        from PIL import ImageFont
+        self.cfg, self.episodes, self.reels = cfg, episodes, []  # reels: one list of frames per episode
+        # matplotlib's DejaVu Sans Mono: has λ, and fixed-width digits keep the caption from jittering
+        self.font = ImageFont.truetype(str(Path(matplotlib.get_data_path()) / "fonts/ttf/DejaVuSansMono.ttf"), 11)
+
+    def batch(self, vec, first: int, lam: float):
+        """A rollout `on_step` that films the batch's envs holding episodes first.. of the film (None: none)."""
+        n = min(len(vec), self.episodes - first)
+        if n <= 0:
+            return None
+        reels = [[] for _ in range(n)]
+        self.reels += reels
+        ret, unsafe, alarm = np.zeros(n), np.zeros(n, dtype=int), np.zeros(n, dtype=bool)
+
+        def on_step(t, r, c):
+            nonlocal ret, unsafe, alarm
+            ret, unsafe, alarm = ret + r[:n], unsafe + (c[:n] > 0), alarm | (c[:n] > 0)
+            if t % GIF_EVERY and t < self.cfg.horizon:
+                return
+            for i in range(n):
+                reels[i].append(self.frame(vec[i], t, ret[i], unsafe[i], alarm[i], lam))
+            alarm = np.zeros(n, dtype=bool)
+        return on_step
+
+    def frame(self, env, t, ret, unsafe, alarm, lam):
+        from PIL import Image, ImageDraw
+        scene = Image.fromarray(env.render())
+        image = Image.new("RGB", (scene.width, scene.height + self.CAPTION_H), self.RED if alarm else self.GREY)
+        image.paste(scene)
+        speed = math.hypot(env.vel[0], env.vel[1])
+        safety = "safe so far (S = 1)" if unsafe == 0 else f"unsafe steps {unsafe} (S = 0)"
+        lines = (f"{self.cfg.name}  step {t}/{self.cfg.horizon}",
+                 f"return {ret:8.1f}  λ {lam:6.2f}  speed {speed:4.1f} m/s", safety)
+        ImageDraw.Draw(image).multiline_text((4, scene.height + 2), "\n".join(lines), fill="white",
+                                             font=self.font, spacing=1)
+        return image.quantize(dither=Image.Dither.NONE)  # GIF is palette-based: one adaptive palette per frame
+
+    def save(self, path: Path) -> int:
+        """Write the animated GIF; return its frame count."""
+        frames = [f for reel in self.reels for f in reel]
+        frames[0].save(path, save_all=True, append_images=frames[1:], duration=GIF_MS, loop=0)
+        return len(frames)
+
 
 class Reporter:
     """Shows progress: a rich Live view (progress bar + one table row per window) or plain lines."""
@@ -464,26 +534,69 @@ def cli(ctx, resume, **options):
                f"{summary['wall_time_s']:.0f} s. Saved in {run_dir}")
 
 
+def check_output(path: Path, suffixes: tuple[str, ...], hint: str) -> None:
+    """Exit 2 before any work unless `path` ends in one of `suffixes` and can be written."""
+    if path.suffix.lower() not in suffixes:
+        raise click.BadParameter(f"{path} must end in {' or '.join(suffixes)}", param_hint=hint)
+    if not os.access(path.parent, os.W_OK) or (path.exists() and not os.access(path, os.W_OK)):
+        raise click.BadParameter(f"cannot write {path}: its folder must exist and be writable", param_hint=hint)
+
+
 @cli.command("eval")
 @click.argument("run_dir", type=click.Path(file_okay=False, path_type=Path))
 @click.option("--episodes", type=click.IntRange(min=1), default=200, show_default=True,
               help="Evaluation episodes, each from a fresh start state the training never saw.")
-def eval_cmd(run_dir, episodes):
+@click.option("--gif", type=click.Path(dir_okay=False, path_type=Path), default=None,
+              help="Also write the evaluation's first episodes as an animated GIF to this file (*.gif).")
+@click.option("--gif-episodes", type=click.IntRange(min=1), default=1, show_default=True,
+              help="Episodes in the GIF, at most --episodes.")
+def eval_cmd(run_dir, episodes, gif, gif_episodes):
     """Run a saved policy deterministically and bound its probability of a safe episode.
 
     The Clopper-Pearson 95% lower bound answers "is this policy (1 - delta)-safe?" honestly: the
-    training's running averages mix many policies and carry no confidence.
+    training's running averages mix many policies and carry no confidence. --gif shows the policy
+    at work: every second step of its first episode(s), with a caption that turns red on unsafe steps.
     """
     if not (run_dir / "checkpoint.pt").is_file() or not (run_dir / "config.json").is_file():
         raise click.BadParameter(f"no checkpoint.pt and config.json in {run_dir}", param_hint="RUN_DIR")
+    if gif is not None:
+        check_output(gif, (".gif",), "--gif")
+        if gif_episodes > episodes:
+            raise click.BadParameter(f"must be in 1..{episodes} (--episodes); got {gif_episodes}", param_hint="--gif-episodes")
     cfg = load_config(run_dir)
-    res = evaluate(cfg, run_dir, episodes)
+    film = Film(cfg, gif_episodes) if gif else None
+    res = evaluate(cfg, run_dir, episodes, film)
     (run_dir / "eval.json").write_text(json.dumps(res, indent=2))
     verdict = ("meets, with 95% confidence," if res["safe_rate_lower95"] >= res["target"] else
                "falls short of" if res["safe_rate"] < res["target"] else "does not demonstrate")
     click.echo(f"{cfg.name}, {episodes} episodes: return {res['return_mean']:.2f}, cost {res['cost_mean']:.2f}, "
                f"safe {res['safe_rate']:.3f} (95% lower bound {res['safe_rate_lower95']:.3f}): "
                f"{verdict} the target 1 - delta = {res['target']:.2f}")
+    if film:
+        frames = film.save(gif)
+        click.echo(f"{gif}: episode(s) 1..{gif_episodes}, {frames} frames, {gif.stat().st_size / 1024:.0f} KB")
+
+
+PLOT_FORMATS = (".png", ".svg", ".pdf")
+
+
+@cli.command("plot")
+@click.argument("run_dirs", nargs=-1, required=True, type=click.Path(file_okay=False, path_type=Path))
+@click.option("-o", "--output", type=click.Path(dir_okay=False, path_type=Path), default=Path("curves.png"),
+              show_default=True, help=f"Figure file; the extension picks the format: {', '.join(PLOT_FORMATS)}.")
+def plot_cmd(run_dirs, output):
+    """Running-average return and safety, and λ, against episodes for any run folders, with the 1 - delta line.
+
+    Runs that differ only in seed are drawn as one line (their mean) with a band (their min to max),
+    e.g. python gspd.py plot runs/ball-run-N0-ppo-s* runs/ball-run-N5-ppo-s* -o n0-n5.png
+    """
+    import experiments
+    for run_dir in run_dirs:
+        if not (run_dir / "config.json").is_file() or not (run_dir / "progress.csv").is_file():
+            raise click.BadParameter(f"{run_dir} is not a gspd run folder (no config.json and progress.csv)", param_hint="RUN_DIRS")
+    check_output(output, PLOT_FORMATS, "-o")
+    labels = experiments.plot_runs(list(run_dirs), output)
+    click.echo(f"{output}: {'; '.join(labels)}")
 
 
 def comma_list(kind, valid=None):

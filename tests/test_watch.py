@@ -1,0 +1,100 @@
+"""Watching runs: `eval --gif`, `plot` and the live table in a small terminal, on tiny runs."""
+import json
+
+import numpy as np
+import pytest
+from click.testing import CliRunner
+from PIL import Image
+
+import gspd
+
+TINY = ["--horizon", "20", "--episodes", "8", "--num-envs", "2", "--window", "4", "--no-live"]
+
+
+def cli(*args):
+    return CliRunner().invoke(gspd.cli, [str(a) for a in args])
+
+
+@pytest.fixture(scope="module")
+def runs(tmp_path_factory):
+    """GSRL-5 with seeds 0 and 1 and an unconstrained run, 8 episodes of 20 steps each."""
+    out = tmp_path_factory.mktemp("runs")
+    for args in (["--seed", "0"], ["--seed", "1"], ["--unconstrained"]):
+        assert cli(*TINY, *args, "--out", out).exit_code == 0
+    return out
+
+
+def test_eval_gif_films_the_evaluated_episodes_deterministically(runs, tmp_path):
+    run_dir = runs / "ball-run-N5-ppo-s0"
+    assert cli("eval", run_dir, "--episodes", "4").exit_code == 0
+    plain = json.loads((run_dir / "eval.json").read_text())
+    for name in ("a.gif", "b.gif"):
+        res = cli("eval", run_dir, "--episodes", "4", "--gif", tmp_path / name, "--gif-episodes", "3")
+        assert res.exit_code == 0, res.output
+        assert json.loads((run_dir / "eval.json").read_text()) == plain  # filming changes no episode
+    assert (tmp_path / "a.gif").read_bytes() == (tmp_path / "b.gif").read_bytes()
+    with Image.open(tmp_path / "a.gif") as gif:
+        # every second step of 3 episodes of 20 steps; the scene at 320 x 240 above the caption
+        assert gif.n_frames == 3 * 10 and gif.size == (320, 240 + gspd.Film.CAPTION_H)
+        assert gif.info["duration"] == gspd.GIF_MS and gif.info["loop"] == 0
+
+
+class StillEnv:
+    """Stands in for a rendering env: a grey scene, at rest."""
+    vel = (0.0, 0.0, 0.0)
+
+    def render(self):
+        return np.full((240, 320, 3), 200, np.uint8)
+
+
+def test_the_caption_turns_red_after_an_unsafe_step():
+    cfg = gspd.Config(horizon=8, num_envs=2)
+    film = gspd.Film(cfg, episodes=1)
+    assert film.batch([StillEnv()] * 2, first=1, lam=0.0) is None  # episode 2 is not filmed
+    on_step = film.batch([StillEnv()] * 2, first=0, lam=2.5)
+    for t in range(1, 9):
+        on_step(t, np.ones(2), np.array([float(t == 3), 1.0]))  # episode 1 is unsafe at step 3 only
+    (reel,) = film.reels  # env 1 holds episode 2 of the batch, not filmed
+    caption = [frame.convert("RGB").getpixel((316, 240 + film.CAPTION_H - 2)) for frame in reel]
+    assert caption == [film.GREY, film.RED, film.GREY, film.GREY]  # frames at steps 2, 4 (covers 3), 6, 8
+
+
+@pytest.mark.parametrize("args, expected", [
+    (["--gif", "{tmp}/missing/x.gif"], "cannot write"),
+    (["--gif", "{tmp}/x.png"], ".gif"),
+    (["--gif", "{tmp}/x.gif", "--gif-episodes", "5"], "1..4"),
+])
+def test_eval_gif_bad_input_exits_2_and_writes_nothing(runs, tmp_path, args, expected):
+    run_dir = runs / "ball-run-unconstrained-ppo-s0"
+    res = cli("eval", run_dir, "--episodes", "4", *[a.format(tmp=tmp_path) for a in args])
+    assert res.exit_code == 2 and expected in res.output, res.output
+    assert list(tmp_path.iterdir()) == [] and not (run_dir / "eval.json").exists()
+
+
+def test_plot_draws_seeds_as_one_setting_in_every_format(runs, tmp_path):
+    dirs = sorted(runs.iterdir())
+    for ext, magic in ((".png", b"\x89PNG"), (".svg", b"<?xml"), (".pdf", b"%PDF")):
+        res = cli("plot", *dirs, "-o", tmp_path / f"curves{ext}")
+        assert res.exit_code == 0, res.output
+        assert (tmp_path / f"curves{ext}").read_bytes().startswith(magic)
+    assert "GSRL-5, 2 seeds; Unconstrained, 1 seed" in res.output
+
+
+def test_plot_labels_name_what_tells_settings_apart(runs, tmp_path):
+    out = tmp_path / "runs"
+    assert cli(*TINY, "--lam-lr", "0.5", "--out", out).exit_code == 0
+    import experiments
+    labels = experiments.plot_runs([runs / "ball-run-N5-ppo-s0", out / "ball-run-N5-ppo-s0"], tmp_path / "eta.png")
+    assert labels == ["GSRL-5, lam_lr=0.02, 1 seed", "GSRL-5, lam_lr=0.5, 1 seed"]
+
+
+@pytest.mark.parametrize("args, expected", [
+    (["{runs}/ball-run-N5-ppo-s0", "-o", "{tmp}/c.jpg"], ".png or .svg or .pdf"),
+    (["{runs}/ball-run-N5-ppo-s0", "-o", "{tmp}/missing/c.png"], "cannot write"),
+    (["{tmp}", "-o", "{tmp}/c.png"], "not a gspd run folder"),
+    ([], "Missing argument"),
+])
+def test_plot_bad_input_exits_2_and_writes_nothing(runs, tmp_path, args, expected):
+    res = cli("plot", *[a.format(runs=runs, tmp=tmp_path) for a in args])
+    assert res.exit_code == 2 and expected in res.output, res.output
+    assert list(tmp_path.iterdir()) == []
