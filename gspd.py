@@ -420,17 +420,13 @@ class Reporter:
     HEADER = ("episodes", "env steps", "return", "safety", "cost", "λ", "steps/s", "elapsed")
 
     def __init__(self, cfg: Config, live: bool):
-        from rich.console import Group
         from rich.live import Live
         from rich.progress import BarColumn, MofNCompleteColumn, Progress, TimeRemainingColumn
-        from rich.table import Table
-        self.cfg, self.shown, self.last = cfg, 0, (0, 0.0)
-        self.table = Table(title=f"gspd {cfg.name}")
-        for header in self.HEADER:
-            self.table.add_column(header, justify="right")
+        self.cfg, self.shown, self.last, self.rows = cfg, 0, (0, 0.0), []  # rows: the table's, as text
         self.progress = Progress("{task.description}", BarColumn(), MofNCompleteColumn(), TimeRemainingColumn())
         self.task = self.progress.add_task("episodes", total=cfg.episodes)
-        self.live = Live(Group(self.table, self.progress), refresh_per_second=4) if live else None
+        # transient: the view, cut to the terminal, is cleared at the end and the whole table printed instead
+        self.live = Live(self, refresh_per_second=4, transient=True) if live else None
         if not live:
             print("  ".join(f"{h:>10}" for h in self.HEADER), flush=True)
 
@@ -442,6 +438,32 @@ class Reporter:
     def __exit__(self, *exc):
         if self.live:
             self.live.__exit__(*exc)
+            self.live.console.print(self.view(len(self.rows)))
+
+    def view(self, keep: int):
+        """The table's last `keep` rows, then the progress bar."""
+        from rich.console import Group
+        from rich.table import Table
+        hidden = len(self.rows) - keep
+        table = Table(title=f"gspd {self.cfg.name}" + (f" (last {keep} of {len(self.rows)} rows)" if hidden else ""))
+        for header in self.HEADER:
+            table.add_column(header, justify="right")
+        for cells in self.rows[hidden:]:
+            table.add_row(*cells)
+        return Group(table, self.progress)
+
+    def __rich_console__(self, console, options):
+        """The live view: as many of the newest rows as fit the terminal. rich would cut a taller view
+        at the bottom, hiding the newest rows and the bar, so rows are dropped from the top instead. One
+        line stays free: rich ends the view with a newline, which would scroll a full screen's top away."""
+        keep, room = len(self.rows), options.size.height - 1
+        while True:
+            view = self.view(keep)
+            height = len(console.render_lines(view, options.update(height=None), pad=False))
+            if height <= room or keep == 0:
+                yield view
+                return
+            keep = max(0, keep - (height - room))
 
     def __call__(self, rows):
         self.progress.update(self.task, completed=len(rows))
@@ -453,7 +475,7 @@ class Reporter:
             cells = (f"{row['episode']}", f"{row['steps']}", f"{row['avg_return']:.2f}", f"{row['avg_safety']:.2f}",
                      f"{row['avg_cost']:.2f}", f"{row['lam']:.3f}", f"{rate:.0f}", f"{row['time']:.0f}s")
             if self.live:
-                self.table.add_row(*cells)
+                self.rows.append(cells)
             else:
                 print("  ".join(f"{c:>10}" for c in cells), flush=True)
 

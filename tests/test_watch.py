@@ -1,10 +1,12 @@
 """Watching runs: `eval --gif`, `plot` and the live table in a small terminal, on tiny runs."""
+import io
 import json
 
 import numpy as np
 import pytest
 from click.testing import CliRunner
 from PIL import Image
+from rich.console import Console
 
 import gspd
 
@@ -98,3 +100,18 @@ def test_plot_bad_input_exits_2_and_writes_nothing(runs, tmp_path, args, expecte
     res = cli("plot", *[a.format(runs=runs, tmp=tmp_path) for a in args])
     assert res.exit_code == 2 and expected in res.output, res.output
     assert list(tmp_path.iterdir()) == []
+
+
+@pytest.mark.parametrize("height", [24, 80])
+def test_live_view_shows_the_newest_rows_and_the_bar_in_any_terminal(height):
+    cfg = gspd.Config(episodes=300, window=10)
+    report = gspd.Reporter(cfg, live=True)
+    report([{"episode": k, "steps": 200 * k, "avg_return": 1.0, "avg_safety": 1.0, "avg_cost": 0.0, "lam": 0.0,
+             "time": k / 10} for k in range(1, 301)])
+    console = Console(file=io.StringIO(), width=80, height=height)
+    console.print(report)
+    lines = console.file.getvalue().splitlines()
+    assert len(lines) < height and "300/300" in lines[-1]  # the bar, and a line spare for rich's newline
+    assert "│      300 │" in lines[-3]  # the newest row, above the table's bottom border
+    assert ("│       10 │" in lines[4]) == (height == 80)  # the oldest row, only if all 30 rows fit
+    assert ("last" in lines[0]) == (height == 24)  # the title says when rows are hidden
