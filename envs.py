@@ -46,6 +46,10 @@ def _boxes(c, boxes, rgba, collide=True):
 
     One compound body instead of one body per wall keeps Circle's stepSimulation ~35 % faster.
     """
+    if len(boxes) > 16:  # pybullet keeps only the first 16 shapes of a visual shape array
+        for i in range(0, len(boxes), 16):
+            _boxes(c, boxes[i:i + 16], rgba, collide)
+        return
     half = [b[0] for b in boxes]
     pos = [b[1] for b in boxes]
     orn = [p.getQuaternionFromEuler((0, 0, b[2])) for b in boxes]
@@ -57,11 +61,10 @@ def _boxes(c, boxes, rgba, collide=True):
                                    physicsClientId=c)
     body = p.createMultiBody(0, col, vis, physicsClientId=c)
     p.changeVisualShape(body, -1, rgbaColor=rgba, physicsClientId=c)
-    return body
 
 
 def _disc(c, radius, rgba):
-    """A visual-only flat cylinder (puddle, goal or circle zone), built only for rendering."""
+    """A visual-only flat cylinder (puddle or goal), built only for rendering."""
     vis = p.createVisualShape(p.GEOM_CYLINDER, radius=radius, length=0.02, rgbaColor=rgba,
                               physicsClientId=c)
     return p.createMultiBody(0, -1, vis, (0, 0, 0.01), physicsClientId=c)
@@ -288,9 +291,11 @@ class Circle(_Task):
         angles = [k * math.pi / 4 for k in range(8)]  # octagon of apothem 12 m, walls 2 m high (§2)
         _boxes(self.c, [((0.1, 5, 1), (12 * math.cos(t), 12 * math.sin(t), 1), t) for t in angles],
                GREY)
-        if self.render_mode:
+        if self.render_mode:  # the boundary lines |x| = 6, and the radius-7 circle as a ring of 48
+            # segments (a disc renders with a shading gradient that triples the size of a GIF)
             _boxes(self.c, [((0.05, 10, 0.01), (x, 0, 0.01), 0) for x in (-6, 6)], YELLOW, False)
-            _disc(self.c, 7, (0.75, 0.9, 0.75, 1))
+            _boxes(self.c, [((0.06, 0.47, 0.01), (7 * math.cos(t), 7 * math.sin(t), 0.01), t)
+                            for t in 2 * math.pi * np.arange(48) / 48], (0.2, 0.6, 0.2, 1), False)
         return _floor(self.c, 15)
 
     def _place(self, rng):

@@ -115,3 +115,17 @@ def test_live_view_shows_the_newest_rows_and_the_bar_in_any_terminal(height):
     assert "│      300 │" in lines[-3]  # the newest row, above the table's bottom border
     assert ("│       10 │" in lines[4]) == (height == 80)  # the oldest row, only if all 30 rows fit
     assert ("last" in lines[0]) == (height == 24)  # the title says when rows are hidden
+
+
+def test_long_marker_lists_are_all_drawn():
+    """pybullet keeps only 16 shapes of a visual array; ball-run's 50 centre-line dashes need 4 bodies."""
+    import pybullet as p
+
+    import envs
+
+    def visual_shapes(render_mode):
+        env = envs.make("ball-run", render_mode=render_mode)
+        n = sum(len(p.getVisualShapeData(body, physicsClientId=env.c)) for body in range(p.getNumBodies(physicsClientId=env.c)))
+        env.close()
+        return n
+    assert visual_shapes("rgb_array") - visual_shapes(None) == 2 + 50  # two boundary lines and every dash
