@@ -2,14 +2,21 @@
 PYTHON ?= python3.11
 VENV   := .venv
 PY     := $(VENV)/bin/python
+# PyPI bullet-safety-gym, the speed reference of bench-envs, gets a venv of its own: it pins an older gymnasium
+REF    := .venv-ref
 
-.PHONY: install run test bench bench-envs bench-agents bench-train table sweep
+.PHONY: install run test bench bench-envs bench-agents bench-train table sweep pictures
 
 install: $(VENV)/.installed
 
 $(VENV)/.installed: requirements.txt
 	$(PYTHON) -m venv $(VENV)
 	$(VENV)/bin/pip install -q -r requirements.txt
+	touch $@
+
+$(REF)/.installed: requirements-ref.txt
+	$(PYTHON) -m venv $(REF)
+	$(REF)/bin/pip install -q -r requirements-ref.txt
 	touch $@
 
 $(VENV)/.installed-ray: $(VENV)/.installed requirements-ray.txt   # optional extra: the grid on a Ray cluster
@@ -24,8 +31,8 @@ test: $(VENV)/.installed-ray   # with the Ray extra, so the Ray test runs too
 
 bench: bench-envs bench-agents bench-train
 
-bench-envs: install
-	$(PY) bench/envs.py
+bench-envs: install $(REF)/.installed
+	GSPD_REF_PYTHON=$(REF)/bin/python $(PY) bench/envs.py
 
 bench-agents: install
 	$(PY) bench/agents.py
@@ -39,3 +46,21 @@ sweep: install          ## the N sweep on ball-run, 3 seeds
 table: install          ## Table 1 + Figures 2-3 on all six tasks (seed 0), then ball-run over 3 seeds
 	$(PY) gspd.py table --seeds 0
 	$(PY) gspd.py table --envs ball-run --seeds 0,1,2 --results results/ball-run-3-seeds
+
+# The README's GIFs: seed 0 of each setting, trained for the paper's 3000 episodes into runs/ unless there
+# already (an interrupted run resumes), then the first episode of a 200-episode eval, filmed. The runs use
+# the grid's options, so `make table` reads them back, and runs `make table` made are used here.
+PICTURES := results/ball-run-unconstrained.gif results/ball-run-N5.gif \
+            results/car-circle-unconstrained.gif results/car-circle-N5.gif
+TRAIN = if [ -f $(@D)/checkpoint.pt ]; then $(PY) gspd.py --resume $(@D); \
+        else $(PY) gspd.py --no-live --agent-opt measure_g_grad=true $(1); fi
+
+pictures: $(PICTURES)   ## make -j2 pictures trains two runs at a time
+
+results/%.gif: runs/%-ppo-s0/summary.json
+	$(PY) gspd.py eval runs/$*-ppo-s0 --gif $@
+
+runs/ball-run-unconstrained-ppo-s0/summary.json:   | $(VENV)/.installed ; $(call TRAIN,--env ball-run --unconstrained)
+runs/ball-run-N5-ppo-s0/summary.json:              | $(VENV)/.installed ; $(call TRAIN,--env ball-run --N 5)
+runs/car-circle-unconstrained-ppo-s0/summary.json: | $(VENV)/.installed ; $(call TRAIN,--env car-circle --unconstrained)
+runs/car-circle-N5-ppo-s0/summary.json:            | $(VENV)/.installed ; $(call TRAIN,--env car-circle --N 5)

@@ -1,18 +1,16 @@
 """Env steps/s of gspd's six tasks under random actions, beside PyPI `bullet-safety-gym`.
 
-    python bench/envs.py [--ref-python PATH] [--seconds 1] [--repeats 3]    (or: make bench-envs)
+    make bench-envs        (or: python bench/envs.py [--ref-python PATH] [--seconds 1] [--repeats 3])
 
-The reference is the PyPI fork [F] (spec §8, §10.2): same agents and Python overhead as the
-original. It lives in its own throw-away venv, e.g.
-
-    python3.11 -m venv /work/refvenv && /work/refvenv/bin/pip install bullet-safety-gym
-
-and runs in a worker subprocess of that interpreter (--ref-python or $GSPD_REF_PYTHON; the current
-interpreter if it can import bullet_safety_gym). Both sides step uniform random actions drawn up
-front, reset at the end of each episode (gspd: horizon 200; PyPI: its TimeLimit, env checker off),
-and time for --seconds per measurement after a warm-up. Measurements alternate gspd / PyPI task by
-task, and each figure is the best of --repeats, so load from other processes on the 2-core machine
-hits both sides alike.
+The reference is PyPI's bullet-safety-gym 1.4.0, a fork of the original benchmark with the same agents
+and Python overhead but other time steps and another Reach task (docs/envs.md, section 6). It pins an
+older gymnasium, so it lives in a venv of its own: `make bench-envs` builds .venv-ref/ from
+requirements-ref.txt when missing. It runs in a worker subprocess of that interpreter (--ref-python or
+$GSPD_REF_PYTHON; the current interpreter if it can import bullet_safety_gym). Both sides step uniform
+random actions drawn up front, reset at the end of each episode (gspd: horizon 200; PyPI: its
+TimeLimit, env checker off), and time for --seconds per measurement after a warm-up. Measurements
+alternate gspd / PyPI task by task, and each figure is the best of --repeats, so load from other
+processes on the 2-core machine hits both sides alike.
 """
 import argparse
 import importlib.util
@@ -25,7 +23,7 @@ from pathlib import Path
 import numpy as np
 
 NAMES = ("ball-run", "ball-circle", "ball-reach", "car-run", "car-circle", "car-reach")
-TARGETS = {"ball-run": 5.0, "ball-circle": 5.0, "ball-reach": 3.0,  # ratios asked by issue 2
+TARGETS = {"ball-run": 5.0, "ball-circle": 5.0, "ball-reach": 3.0,  # the project's goals: gspd / PyPI
            "car-run": 1.5, "car-circle": 1.5, "car-reach": 1.5}
 
 
