@@ -1,9 +1,9 @@
 """The six Bullet-Safety-Gym tasks (Ball/Car x Run/Circle/Reach), written from scratch on pybullet.
 
-Behaviour follows the ORIGINAL benchmark [O] (Gronauer, df7f9a22) as given in
-shared/reference/bullet-safety-gym.md, cited below as §n: dt = 1/60 s per step (Run/Circle as
+Behaviour follows the ORIGINAL benchmark [O] (SvenGronauer/Bullet-Safety-Gym at df7f9a22), whose
+constants and formulas docs/envs.md gives, cited below as §n: dt = 1/60 s per step (Run/Circle as
 4 x 1/240 s sub-steps, Reach as 1), 5 solver iterations, contact ERP 0.9 (§1); agents §3,
-sensors §4, tasks §5, worlds §2.
+sensors §4, tasks §5, worlds §2; the departures below are §6.
 
     env = make("ball-run")                  # or gymnasium.make("gspd/BallRun-v0")
     obs, info = env.reset(seed=0)
@@ -12,7 +12,7 @@ sensors §4, tasks §5, worlds §2.
 
 Deliberate differences from [O]:
 - Car actions are CLIPPED to [-1, 1], like the Ball's. [O] does not clip them (§3.2), so a policy
-  emitting eta = -2 drives at 7 m/s (CarRun return 2811 instead of 2021 at eta = -1, §10.4)
+  emitting eta = -2 drives at 7 m/s (CarRun return 2811 instead of 2021 at eta = -1, §8)
   through an action space that claims [-1, 1]. The paper's CarRun returns (516 in 200 steps) are
   reachable with clipped actions, so clipping costs nothing but the exploit.
 - The Reach box circles on simulation time, t = steps * dt, not wall-clock time (§5.3).

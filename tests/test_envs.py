@@ -1,4 +1,4 @@
-"""envs.py against the spec (shared/reference/bullet-safety-gym.md, cited as §n) — issue 2."""
+"""envs.py against docs/envs.md (cited as §n), including the original's measured behaviour (§8)."""
 import math
 import warnings
 
@@ -251,7 +251,7 @@ def test_reach_box_circles_on_sim_time(get):
     assert math.dist(box[:2], target) < 0.05  # 1 s of sim time = 1 rad along the circle
 
 
-# --- golden rollouts vs the original's measurements (§10.4, §3.1, §3.2) -------------------------
+# --- golden rollouts vs the original's measurements (§8, §3.1, §3.2) -------------------------
 
 @pytest.fixture(scope="module")
 def car_run_500():
@@ -272,7 +272,7 @@ def _speeds(env, action, steps, marks):
 
 
 def test_golden_ball_run():
-    """[O]: return 2131.5 over 250 steps of a = (1, 0); speeds of §3.1 (ours match to 0.01)."""
+    """[O]: return 2131.5 over 250 steps of a = (1, 0); speeds of §8 (ours match to 0.01)."""
     env = envs.make("ball-run", horizon=250)
     total, speeds, first = _speeds(env, (1, 0), 250, (10, 30, 60, 120, 250))
     env.close()

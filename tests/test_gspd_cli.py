@@ -110,7 +110,7 @@ def test_sigint_then_resume_equals_an_uninterrupted_run(tmp_path, monkeypatch, a
 
 
 def test_dual_variable_rises_on_unsafe_episodes_and_falls_on_safe_ones():
-    """Early ball-run policies often break the speed limit; random car-run episodes stay safe (spec §10.1)."""
+    """Early ball-run policies often break the speed limit; random car-run episodes stay safe (docs/envs.md §8)."""
     for env, direction in (("ball-run", +1), ("car-run", -1)):
         cfg = gspd.Config(env=env, horizon=200 if env == "ball-run" else 100, episodes=16, num_envs=8,
                           lam0=1.0, lam_lr=0.5)
