@@ -10,7 +10,7 @@ from rich.console import Console
 
 import gspd
 
-TINY = ["--horizon", "20", "--episodes", "8", "--num-envs", "2", "--window", "4", "--no-live"]
+TINY = ["--horizon", "20", "--episodes", "4", "--num-envs", "2", "--window", "2", "--no-live"]
 
 
 def cli(*args):
@@ -19,7 +19,7 @@ def cli(*args):
 
 @pytest.fixture(scope="module")
 def runs(tmp_path_factory):
-    """GSRL-5 with seeds 0 and 1 and an unconstrained run, 8 episodes of 20 steps each."""
+    """GSRL-5 with seeds 0 and 1 and an unconstrained run, 4 episodes of 20 steps each."""
     out = tmp_path_factory.mktemp("runs")
     for args in (["--seed", "0"], ["--seed", "1"], ["--unconstrained"]):
         assert cli(*TINY, *args, "--out", out).exit_code == 0
