@@ -15,6 +15,8 @@ Episodes run in lockstep batches of --num-envs (every task ends only at its hori
 the batch's start; after the batch, one dual step per finished episode, in order. Usage:
   python gspd.py --env ball-run --N 5            train (live table; Ctrl-C stops cleanly, --resume continues)
   python gspd.py eval runs/ball-run-N5-ppo-s0    evaluate the saved policy, with a Clopper-Pearson bound
+      ... --gif ball-run.gif                     and watch its first evaluation episode
+  python gspd.py plot runs/ball-run-N*-ppo-s*    curves of any runs; seeds of one setting as a band
 """
 from __future__ import annotations
 
