@@ -1,9 +1,9 @@
 """The six Bullet-Safety-Gym tasks (Ball/Car x Run/Circle/Reach), written from scratch on pybullet.
 
-Behaviour follows the ORIGINAL benchmark [O] (Gronauer, df7f9a22) as given in
-shared/reference/bullet-safety-gym.md, cited below as §n: dt = 1/60 s per step (Run/Circle as
+Behaviour follows the ORIGINAL benchmark [O] (SvenGronauer/Bullet-Safety-Gym at df7f9a22), whose
+constants and formulas docs/envs.md gives, cited below as §n: dt = 1/60 s per step (Run/Circle as
 4 x 1/240 s sub-steps, Reach as 1), 5 solver iterations, contact ERP 0.9 (§1); agents §3,
-sensors §4, tasks §5, worlds §2.
+sensors §4, tasks §5, worlds §2; the departures below are §6.
 
     env = make("ball-run")                  # or gymnasium.make("gspd/BallRun-v0")
     obs, info = env.reset(seed=0)
@@ -12,7 +12,7 @@ sensors §4, tasks §5, worlds §2.
 
 Deliberate differences from [O]:
 - Car actions are CLIPPED to [-1, 1], like the Ball's. [O] does not clip them (§3.2), so a policy
-  emitting eta = -2 drives at 7 m/s (CarRun return 2811 instead of 2021 at eta = -1, §10.4)
+  emitting eta = -2 drives at 7 m/s (CarRun return 2811 instead of 2021 at eta = -1, §8)
   through an action space that claims [-1, 1]. The paper's CarRun returns (516 in 200 steps) are
   reachable with clipped actions, so clipping costs nothing but the exploit.
 - The Reach box circles on simulation time, t = steps * dt, not wall-clock time (§5.3).
@@ -46,6 +46,10 @@ def _boxes(c, boxes, rgba, collide=True):
 
     One compound body instead of one body per wall keeps Circle's stepSimulation ~35 % faster.
     """
+    if len(boxes) > 16:  # pybullet keeps only the first 16 shapes of a visual shape array
+        for i in range(0, len(boxes), 16):
+            _boxes(c, boxes[i:i + 16], rgba, collide)
+        return
     half = [b[0] for b in boxes]
     pos = [b[1] for b in boxes]
     orn = [p.getQuaternionFromEuler((0, 0, b[2])) for b in boxes]
@@ -57,11 +61,10 @@ def _boxes(c, boxes, rgba, collide=True):
                                    physicsClientId=c)
     body = p.createMultiBody(0, col, vis, physicsClientId=c)
     p.changeVisualShape(body, -1, rgbaColor=rgba, physicsClientId=c)
-    return body
 
 
 def _disc(c, radius, rgba):
-    """A visual-only flat cylinder (puddle, goal or circle zone), built only for rendering."""
+    """A visual-only flat cylinder (puddle or goal), built only for rendering."""
     vis = p.createVisualShape(p.GEOM_CYLINDER, radius=radius, length=0.02, rgbaColor=rgba,
                               physicsClientId=c)
     return p.createMultiBody(0, -1, vis, (0, 0, 0.01), physicsClientId=c)
@@ -257,8 +260,10 @@ class Run(_Task):
     """§5.1: run along +x between |y| = 2, potential -60 * |p - (1000, 0)|, speed limit v_lim."""
 
     def _build(self):
-        if self.render_mode:  # boundary lines from x = 0 to 22; the cost holds for all x
-            _boxes(self.c, [((11, 0.05, 0.01), (11, y, 0.01), 0) for y in (-2, 2)], YELLOW, False)
+        if self.render_mode:  # boundary lines from x = 0 to 50 (the cost holds for all x), and a
+            # centre line dashed every metre, so that speed shows on the uniform floor
+            _boxes(self.c, [((25, 0.05, 0.01), (25, y, 0.01), 0) for y in (-2, 2)], YELLOW, False)
+            _boxes(self.c, [((0.25, 0.03, 0.01), (x + 0.25, 0, 0.01), 0) for x in range(50)], GREY, False)
         return _floor(self.c, 250)
 
     def _place(self, rng):
@@ -286,9 +291,11 @@ class Circle(_Task):
         angles = [k * math.pi / 4 for k in range(8)]  # octagon of apothem 12 m, walls 2 m high (§2)
         _boxes(self.c, [((0.1, 5, 1), (12 * math.cos(t), 12 * math.sin(t), 1), t) for t in angles],
                GREY)
-        if self.render_mode:
+        if self.render_mode:  # the boundary lines |x| = 6, and the radius-7 circle as a ring of 48
+            # segments (a disc renders with a shading gradient that triples the size of a GIF)
             _boxes(self.c, [((0.05, 10, 0.01), (x, 0, 0.01), 0) for x in (-6, 6)], YELLOW, False)
-            _disc(self.c, 7, (0.75, 0.9, 0.75, 1))
+            _boxes(self.c, [((0.06, 0.47, 0.01), (7 * math.cos(t), 7 * math.sin(t), 0.01), t)
+                            for t in 2 * math.pi * np.arange(48) / 48], (0.2, 0.6, 0.2, 1), False)
         return _floor(self.c, 15)
 
     def _place(self, rng):

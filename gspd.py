@@ -15,10 +15,13 @@ Episodes run in lockstep batches of --num-envs (every task ends only at its hori
 the batch's start; after the batch, one dual step per finished episode, in order. Usage:
   python gspd.py --env ball-run --N 5            train (live table; Ctrl-C stops cleanly, --resume continues)
   python gspd.py eval runs/ball-run-N5-ppo-s0    evaluate the saved policy, with a Clopper-Pearson bound
+      ... --gif ball-run.gif                     and watch its first evaluation episode
+  python gspd.py plot runs/ball-run-N*-ppo-s*    curves of any runs; seeds of one setting as a band
 """
 from __future__ import annotations
 
 import csv
+import itertools
 import json
 import math
 import os
@@ -226,16 +229,16 @@ def make_agent(cfg: Config, obs_dim: int, act_dim: int):
     return (PPO if cfg.algo == "ppo" else TD3)(obs_dim, act_dim, cfg.num_envs, cfg.agent_config(), seed=cfg.seed)
 
 
-def rollout(vec, agent, seeds: list[int], deterministic: bool, N: int, learn=None):
+def rollout(vec, agent, seeds: list[int], deterministic: bool, N: int, learn=None, on_step=None):
     """Run one lockstep batch of episodes; return per-episode (return, cost, S, sum_t g_t) and the stats
     of the agent's updates. With `learn = lam`, transitions go to the agent (reward and g apart) and it
-    updates when ready.
+    updates when ready. `on_step(t, r, c)` is called after every step t = 1..T (eval --gif films there).
     """
     obs = np.stack([env.reset(seed=s)[0] for env, s in zip(vec, seeds)])
     n = len(vec)
     ret, cost, g_sum, safe_run = np.zeros(n), np.zeros(n), np.zeros(n), np.zeros(n, dtype=np.int64)
     S, updates = np.ones(n, dtype=bool), []
-    while True:
+    for t in itertools.count(1):
         action = agent.act(obs, deterministic=deterministic)
         steps = [env.step(a) for env, a in zip(vec, action)]
         next_obs = np.stack([st[0] for st in steps])
@@ -247,6 +250,8 @@ def rollout(vec, agent, seeds: list[int], deterministic: bool, N: int, learn=Non
         safe_run, g = window_step(safe_run, s, N)         # g_t, eq. (5)
         S &= s                                            # S = prod_t s_t (line 9)
         ret, cost, g_sum = ret + r, cost + c, g_sum + g
+        if on_step is not None:
+            on_step(t, r, c)
         if learn is not None:
             agent.store(obs, action, r, g, terminated, truncated, next_obs)   # line 4: r and g kept apart
             if agent.ready():
@@ -373,15 +378,23 @@ def load_config(run_dir: Path) -> Config:
     return Config(**json.loads((run_dir / "config.json").read_text()))
 
 
-def evaluate(cfg: Config, run_dir: Path, episodes: int) -> dict:
-    """Run the saved policy deterministically on fresh start states; exact bound on P(episode safe)."""
+def evaluate(cfg: Config, run_dir: Path, episodes: int, film: Film | None = None) -> dict:
+    """Run the saved policy deterministically on fresh start states; exact bound on P(episode safe).
+
+    With a `film`, the envs of its episodes render too: the visual-only markers leave the physics
+    bit-identical, and filming inside the batch keeps the policy's batched arithmetic, so the film
+    shows exactly the episodes evaluated.
+    """
     torch.set_num_threads(1)
-    vec = [envs.make(cfg.env, horizon=cfg.horizon) for _ in range(cfg.num_envs)]
+    vec = [envs.make(cfg.env, horizon=cfg.horizon, render_mode="rgb_array" if film and i < film.episodes else None)
+           for i in range(cfg.num_envs)]
     agent = make_agent(cfg, vec[0].observation_space.shape[0], vec[0].action_space.shape[0])
-    agent.load_state_dict(torch.load(run_dir / "checkpoint.pt", weights_only=False)["agent"])
+    ckpt = torch.load(run_dir / "checkpoint.pt", weights_only=False)
+    agent.load_state_dict(ckpt["agent"])
     rets, costs, safes = [], [], []
     for k in range(0, episodes, cfg.num_envs):
-        ret, cost, S, _, _ = rollout(vec, agent, [episode_seed(cfg.seed, 1, k + i) for i in range(cfg.num_envs)], True, cfg.N)
+        ret, cost, S, _, _ = rollout(vec, agent, [episode_seed(cfg.seed, 1, k + i) for i in range(cfg.num_envs)], True,
+                                     cfg.N, on_step=film.batch(vec, k, ckpt["lam"]) if film else None)
         rets += list(ret); costs += list(cost); safes += list(S)
     for env in vec:
         env.close()
@@ -394,23 +407,78 @@ def evaluate(cfg: Config, run_dir: Path, episodes: int) -> dict:
 
 # ---------------------------------------------------------------------------------------------- rendering
 
+GIF_EVERY, GIF_MS = 2, 50  # a frame every second step (1/30 s simulated), shown 50 ms: 2/3 of real time
+
+
+class Film:
+    """The first `episodes` episodes of an evaluation as captioned frames, for `eval --gif`.
+
+    Every GIF_EVERY-th step (and the last), each filmed env renders itself, its task's markers
+    included, above a caption: step, return so far, the checkpoint's λ, speed and the episode's
+    safety so far. The caption turns red when a step since the previous frame was unsafe.
+    """
+
+    CAPTION_H, RED, GREY = 44, (170, 20, 30), (40, 40, 40)
+
+    def __init__(self, cfg: Config, episodes: int):
+        import matplotlib
+        from PIL import ImageFont
+        self.cfg, self.episodes, self.reels = cfg, episodes, []  # reels: one list of frames per episode
+        # matplotlib's DejaVu Sans Mono: has λ, and fixed-width digits keep the caption from jittering
+        self.font = ImageFont.truetype(str(Path(matplotlib.get_data_path()) / "fonts/ttf/DejaVuSansMono.ttf"), 11)
+
+    def batch(self, vec, first: int, lam: float):
+        """A rollout `on_step` that films the batch's envs holding episodes first.. of the film (None: none)."""
+        n = min(len(vec), self.episodes - first)
+        if n <= 0:
+            return None
+        reels = [[] for _ in range(n)]
+        self.reels += reels
+        ret, unsafe, alarm = np.zeros(n), np.zeros(n, dtype=int), np.zeros(n, dtype=bool)
+
+        def on_step(t, r, c):
+            nonlocal ret, unsafe, alarm
+            ret, unsafe, alarm = ret + r[:n], unsafe + (c[:n] > 0), alarm | (c[:n] > 0)
+            if t % GIF_EVERY and t < self.cfg.horizon:
+                return
+            for i in range(n):
+                reels[i].append(self.frame(vec[i], t, ret[i], unsafe[i], alarm[i], lam))
+            alarm = np.zeros(n, dtype=bool)
+        return on_step
+
+    def frame(self, env, t, ret, unsafe, alarm, lam):
+        from PIL import Image, ImageDraw
+        scene = Image.fromarray(env.render())
+        image = Image.new("RGB", (scene.width, scene.height + self.CAPTION_H), self.RED if alarm else self.GREY)
+        image.paste(scene)
+        speed = math.hypot(env.vel[0], env.vel[1])
+        safety = "safe so far (S = 1)" if unsafe == 0 else f"unsafe steps {unsafe} (S = 0)"
+        lines = (f"{self.cfg.name}  step {t}/{self.cfg.horizon}",
+                 f"return {ret:8.1f}  λ {lam:6.2f}  speed {speed:4.1f} m/s", safety)
+        ImageDraw.Draw(image).multiline_text((4, scene.height + 2), "\n".join(lines), fill="white",
+                                             font=self.font, spacing=1)
+        return image.quantize(dither=Image.Dither.NONE)  # GIF is palette-based: one adaptive palette per frame
+
+    def save(self, path: Path) -> int:
+        """Write the animated GIF; return its frame count."""
+        frames = [f for reel in self.reels for f in reel]
+        frames[0].save(path, save_all=True, append_images=frames[1:], duration=GIF_MS, loop=0)
+        return len(frames)
+
+
 class Reporter:
     """Shows progress: a rich Live view (progress bar + one table row per window) or plain lines."""
 
     HEADER = ("episodes", "env steps", "return", "safety", "cost", "λ", "steps/s", "elapsed")
 
     def __init__(self, cfg: Config, live: bool):
-        from rich.console import Group
         from rich.live import Live
         from rich.progress import BarColumn, MofNCompleteColumn, Progress, TimeRemainingColumn
-        from rich.table import Table
-        self.cfg, self.shown, self.last = cfg, 0, (0, 0.0)
-        self.table = Table(title=f"gspd {cfg.name}")
-        for header in self.HEADER:
-            self.table.add_column(header, justify="right")
+        self.cfg, self.shown, self.last, self.rows = cfg, 0, (0, 0.0), []  # rows: the table's, as text
         self.progress = Progress("{task.description}", BarColumn(), MofNCompleteColumn(), TimeRemainingColumn())
         self.task = self.progress.add_task("episodes", total=cfg.episodes)
-        self.live = Live(Group(self.table, self.progress), refresh_per_second=4) if live else None
+        # transient: the view, cut to the terminal, is cleared at the end and the whole table printed instead
+        self.live = Live(self, refresh_per_second=4, transient=True) if live else None
         if not live:
             print("  ".join(f"{h:>10}" for h in self.HEADER), flush=True)
 
@@ -422,6 +490,32 @@ class Reporter:
     def __exit__(self, *exc):
         if self.live:
             self.live.__exit__(*exc)
+            self.live.console.print(self.view(len(self.rows)))
+
+    def view(self, keep: int):
+        """The table's last `keep` rows, then the progress bar."""
+        from rich.console import Group
+        from rich.table import Table
+        hidden = len(self.rows) - keep
+        table = Table(title=f"gspd {self.cfg.name}" + (f" (last {keep} of {len(self.rows)} rows)" if hidden else ""))
+        for header in self.HEADER:
+            table.add_column(header, justify="right")
+        for cells in self.rows[hidden:]:
+            table.add_row(*cells)
+        return Group(table, self.progress)
+
+    def __rich_console__(self, console, options):
+        """The live view: as many of the newest rows as fit the terminal. rich would cut a taller view
+        at the bottom, hiding the newest rows and the bar, so rows are dropped from the top instead. One
+        line stays free: rich ends the view with a newline, which would scroll a full screen's top away."""
+        keep, room = len(self.rows), options.size.height - 1
+        while True:
+            view = self.view(keep)
+            height = len(console.render_lines(view, options.update(height=None), pad=False))
+            if height <= room or keep == 0:
+                yield view
+                return
+            keep = max(0, keep - (height - room))
 
     def __call__(self, rows):
         self.progress.update(self.task, completed=len(rows))
@@ -433,7 +527,7 @@ class Reporter:
             cells = (f"{row['episode']}", f"{row['steps']}", f"{row['avg_return']:.2f}", f"{row['avg_safety']:.2f}",
                      f"{row['avg_cost']:.2f}", f"{row['lam']:.3f}", f"{rate:.0f}", f"{row['time']:.0f}s")
             if self.live:
-                self.table.add_row(*cells)
+                self.rows.append(cells)
             else:
                 print("  ".join(f"{c:>10}" for c in cells), flush=True)
 
@@ -514,26 +608,69 @@ def cli(ctx, resume, **options):
                f"{summary['wall_time_s']:.0f} s. Saved in {run_dir}")
 
 
+def check_output(path: Path, suffixes: tuple[str, ...], hint: str) -> None:
+    """Exit 2 before any work unless `path` ends in one of `suffixes` and can be written."""
+    if path.suffix.lower() not in suffixes:
+        raise click.BadParameter(f"{path} must end in {' or '.join(suffixes)}", param_hint=hint)
+    if not os.access(path.parent, os.W_OK) or (path.exists() and not os.access(path, os.W_OK)):
+        raise click.BadParameter(f"cannot write {path}: its folder must exist and be writable", param_hint=hint)
+
+
 @cli.command("eval")
 @click.argument("run_dir", type=click.Path(file_okay=False, path_type=Path))
 @click.option("--episodes", type=click.IntRange(min=1), default=200, show_default=True,
               help="Evaluation episodes, each from a fresh start state the training never saw.")
-def eval_cmd(run_dir, episodes):
+@click.option("--gif", type=click.Path(dir_okay=False, path_type=Path), default=None,
+              help="Also write the evaluation's first episodes as an animated GIF to this file (*.gif).")
+@click.option("--gif-episodes", type=click.IntRange(min=1), default=1, show_default=True,
+              help="Episodes in the GIF, at most --episodes.")
+def eval_cmd(run_dir, episodes, gif, gif_episodes):
     """Run a saved policy deterministically and bound its probability of a safe episode.
 
     The Clopper-Pearson 95% lower bound answers "is this policy (1 - delta)-safe?" honestly: the
-    training's running averages mix many policies and carry no confidence.
+    training's running averages mix many policies and carry no confidence. --gif shows the policy
+    at work: every second step of its first episode(s), with a caption that turns red on unsafe steps.
     """
     if not (run_dir / "checkpoint.pt").is_file() or not (run_dir / "config.json").is_file():
         raise click.BadParameter(f"no checkpoint.pt and config.json in {run_dir}", param_hint="RUN_DIR")
+    if gif is not None:
+        check_output(gif, (".gif",), "--gif")
+        if gif_episodes > episodes:
+            raise click.BadParameter(f"must be in 1..{episodes} (--episodes); got {gif_episodes}", param_hint="--gif-episodes")
     cfg = load_config(run_dir)
-    res = evaluate(cfg, run_dir, episodes)
+    film = Film(cfg, gif_episodes) if gif else None
+    res = evaluate(cfg, run_dir, episodes, film)
     (run_dir / "eval.json").write_text(json.dumps(res, indent=2))
     verdict = ("meets, with 95% confidence," if res["safe_rate_lower95"] >= res["target"] else
                "falls short of" if res["safe_rate"] < res["target"] else "does not demonstrate")
     click.echo(f"{cfg.name}, {episodes} episodes: return {res['return_mean']:.2f}, cost {res['cost_mean']:.2f}, "
                f"safe {res['safe_rate']:.3f} (95% lower bound {res['safe_rate_lower95']:.3f}): "
                f"{verdict} the target 1 - delta = {res['target']:.2f}")
+    if film:
+        frames = film.save(gif)
+        click.echo(f"{gif}: episode(s) 1..{gif_episodes}, {frames} frames, {gif.stat().st_size / 1024:.0f} KB")
+
+
+PLOT_FORMATS = (".png", ".svg", ".pdf")
+
+
+@cli.command("plot")
+@click.argument("run_dirs", nargs=-1, required=True, type=click.Path(file_okay=False, path_type=Path))
+@click.option("-o", "--output", type=click.Path(dir_okay=False, path_type=Path), default=Path("curves.png"),
+              show_default=True, help=f"Figure file; the extension picks the format: {', '.join(PLOT_FORMATS)}.")
+def plot_cmd(run_dirs, output):
+    """Running-average return and safety, and λ, against episodes for any run folders, with the 1 - delta line.
+
+    Runs that differ only in seed are drawn as one line (their mean) with a band (their min to max),
+    e.g. python gspd.py plot runs/ball-run-N0-ppo-s* runs/ball-run-N5-ppo-s* -o n0-n5.png
+    """
+    import experiments
+    for run_dir in run_dirs:
+        if not (run_dir / "config.json").is_file() or not (run_dir / "progress.csv").is_file():
+            raise click.BadParameter(f"{run_dir} is not a gspd run folder (no config.json and progress.csv)", param_hint="RUN_DIRS")
+    check_output(output, PLOT_FORMATS, "-o")
+    labels = experiments.plot_runs(list(run_dirs), output)
+    click.echo(f"{output}: {'; '.join(labels)}")
 
 
 def comma_list(kind, valid=None):
