@@ -116,36 +116,42 @@ def setting_name(cfg: gspd.Config) -> str:
     return "CSRL" if cfg.N == 0 else "PSRL" if cfg.N == cfg.horizon - 1 else f"GSRL-{cfg.N}"
 
 
-def plot_runs(run_dirs: list[Path], path: Path) -> list[str]:
-    """Figures 2-3 for any run folders: running-average return and safety, and λ, against episodes.
-
-    Runs that differ only in seed are one setting: a line for their mean and a band from their min to
-    their max, so one bad seed shows as a band, not as a plateau no run had. Each label names the
-    setting, what else tells it apart from the others, and its seed count; the format follows `path`'s
-    extension (png, svg, pdf). Returns the labels, in the legend's order.
-    """
-    import numpy as np
-    runs = [(gspd.load_config(d), gspd.read_csv(d / "progress.csv")) for d in dict.fromkeys(run_dirs)]
-    groups: dict[tuple, list] = {}  # settings, in order of first appearance
-    for cfg, rows in runs:
+def group_runs(run_dirs: list[Path]) -> list[tuple[str, list[tuple[gspd.Config, list[dict], Path]]]]:
+    """Run folders as settings: runs that differ only in seed are one. Each setting comes with a label
+    naming it, what else tells it apart from the others, and its seed count; in order of first appearance."""
+    groups: dict[tuple, list] = {}
+    for d in dict.fromkeys(run_dirs):
+        cfg = gspd.load_config(d)
         key = tuple(sorted((k, str(v)) for k, v in asdict(cfg).items() if k not in ("seed", "out", "live")))
-        groups.setdefault(key, []).append((cfg, rows))
+        groups.setdefault(key, []).append((cfg, gspd.read_csv(d / "progress.csv"), d))
     varying = {k for k, *_ in set().union(*groups) if len({dict(key)[k] for key in groups}) > 1}
-    envs = {cfg.env for cfg, _ in runs}
-    plt = pyplot()
-    fig, axes = plt.subplots(1, 3, figsize=(15, 3.6))
-    labels = []
+    labelled = []
     for members in groups.values():
-        cfg = members[0][0]
-        seeds = len({c.seed for c, _ in members})
+        cfg, seeds = members[0][0], len({c.seed for c, *_ in members})
         label = ", ".join([cfg.env] * ("env" in varying) + [setting_name(cfg)]
                           + [f"{k}={getattr(cfg, k)}" for k in sorted(varying - {"env", "N", "unconstrained"})]
                           + [f"{seeds} seed{'s' * (seeds > 1)}"])
-        labels.append(label)
-        n = min(len(rows) for _, rows in members)
+        labelled.append((label, members))
+    return labelled
+
+
+def plot_runs(run_dirs: list[Path], path: Path) -> list[str]:
+    """Figures 2-3 for any run folders: running-average return and safety, and λ, against episodes.
+
+    Runs that differ only in seed are one setting (`group_runs`): a line for their mean and a band from
+    their min to their max, so one bad seed shows as a band, not as a plateau no run had. The format
+    follows `path`'s extension (png, svg, pdf). Returns the labels, in the legend's order.
+    """
+    import numpy as np
+    groups = group_runs(run_dirs)
+    envs = {cfg.env for _, members in groups for cfg, *_ in members}
+    plt = pyplot()
+    fig, axes = plt.subplots(1, 3, figsize=(15, 3.6))
+    for label, members in groups:
+        n = min(len(rows) for _, rows, _ in members)
         episode = np.arange(1, n + 1)
         for ax, key in zip(axes, ("avg_return", "avg_safety", "lam")):
-            values = np.array([[row[key] for row in rows[:n]] for _, rows in members])
+            values = np.array([[row[key] for row in rows[:n]] for _, rows, _ in members])
             line, = ax.plot(episode, values.mean(axis=0), lw=1.2, label=label)
             if len(members) > 1:
                 ax.fill_between(episode, values.min(axis=0), values.max(axis=0), color=line.get_color(), alpha=0.2, lw=0)
@@ -154,13 +160,31 @@ def plot_runs(run_dirs: list[Path], path: Path) -> list[str]:
         ax.set(title=where + title, xlabel="episode")
         ax.grid(alpha=0.3)
     axes[1].set_ylim(-0.03, 1.03)
-    for delta in sorted({cfg.delta for cfg, _ in runs}):
+    for delta in sorted({cfg.delta for _, members in groups for cfg, *_ in members}):
         axes[1].axhline(1 - delta, color="grey", ls=":", lw=1, label=f"1 − δ = {1 - delta:.2f}")
     axes[1].legend(fontsize=8)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
-    return labels
+    return [label for label, _ in groups]
+
+
+def seeds_table(run_dirs: list[Path]) -> str:
+    """Every seed of every setting, then the mean ± std across seeds: Table 1's statistic (mean of the
+    last 100 running averages) of return and safety, and, where `eval` has run, the evaluated policy's
+    safe rate and its 95 % lower bound. The last column counts the seeds whose bound reaches 1 − δ."""
+    lines = ["| setting | return per seed | return | safety per seed | safety | eval: safe rate (95 % lower bound) per seed | bound ≥ 1 − δ |",
+             "|---|---|---|---|---|---|---|"]
+    for label, members in group_runs(run_dirs):
+        summaries = [gspd.summarize(rows) for _, rows, _ in members]
+        evals = [json.loads((d / "eval.json").read_text()) for *_, d in members if (d / "eval.json").is_file()]
+        per_seed = {key: " / ".join(f"{s[key]:.{digits}f}" for s in summaries)
+                    for key, digits in (("return_mean", 1), ("safety_mean", 2))}
+        ev = " / ".join(f"{e['safe_rate']:.3f} ({e['safe_rate_lower95']:.3f})" for e in evals) or "–"
+        passed = f"{sum(e['safe_rate_lower95'] >= e['target'] for e in evals)} of {len(evals)}" if evals else "–"
+        lines.append(f"| {label} | {per_seed['return_mean']} | {mean_std([s['return_mean'] for s in summaries])} | "
+                     f"{per_seed['safety_mean']} | {mean_std([s['safety_mean'] for s in summaries])} | {ev} | {passed} |")
+    return "\n".join(lines) + "\n"
 
 
 def sweep(Ns: list[int], seeds: list[int], base: dict, workers: int, ray_address: str | None, results: Path) -> str:

@@ -662,7 +662,8 @@ def plot_cmd(run_dirs, output):
     """Running-average return and safety, and λ, against episodes for any run folders, with the 1 - delta line.
 
     Runs that differ only in seed are drawn as one line (their mean) with a band (their min to max),
-    e.g. python gspd.py plot runs/ball-run-N0-ppo-s* runs/ball-run-N5-ppo-s* -o n0-n5.png
+    e.g. python gspd.py plot runs/ball-run-N0-ppo-s* runs/ball-run-N5-ppo-s* -o n0-n5.png. It also prints
+    each setting's return and safety per seed and across seeds, with the eval results where eval ran.
     """
     import experiments
     for run_dir in run_dirs:
@@ -670,7 +671,8 @@ def plot_cmd(run_dirs, output):
             raise click.BadParameter(f"{run_dir} is not a gspd run folder (no config.json and progress.csv)", param_hint="RUN_DIRS")
     check_output(output, PLOT_FORMATS, "-o")
     labels = experiments.plot_runs(list(run_dirs), output)
-    click.echo(f"{output}: {'; '.join(labels)}")
+    click.echo(f"{output}: {'; '.join(labels)}\n")
+    click.echo(experiments.seeds_table(list(run_dirs)))
 
 
 def comma_list(kind, valid=None):
