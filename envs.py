@@ -16,9 +16,10 @@ Deliberate differences from [O]:
   through an action space that claims [-1, 1]. The paper's CarRun returns (516 in 200 steps) are
   reachable with clipped actions, so clipping costs nothing but the exploit.
 - The Reach box circles on simulation time, t = steps * dt, not wall-clock time (§5.3).
-- Every random draw comes from the env's own `np_random`, and `reset` releases the car's motors
-  ([O] keeps the last command through the extra reset step, §1), so `reset(seed)` alone fixes
-  the episode.
+- Every random draw comes from the env's own `np_random`, `reset` releases the car's motors
+  ([O] keeps the last command through the extra reset step, §1), and it empties the contact
+  cache that `restoreState` keeps, so `reset(seed)` alone fixes the episode, whatever the
+  instance ran before.
 - gymnasium 5-tuple API: `terminated` is always False (§1), `truncated` is True from `horizon`
   on; obs are float32; the info holds every cost component on every step as 0.0/1.0.
 - The floor is a plane rather than a box with top face z = 0 (§2): same surface, ~10 % faster car
@@ -185,12 +186,15 @@ class _Task(gym.Env):
         self.floor = self._build()
         self.agent = agent(c, self.upgrade_power)
         self._saved = p.saveState(physicsClientId=c)  # restored by every reset, as in [O] (§1)
+        self._moving = [b for b in range(p.getNumBodies(physicsClientId=c))
+                        if p.getDynamicsInfo(b, -1, physicsClientId=c)[0] > 0]
         self.observation_space = gym.spaces.Box(-1000, 1000, (self.obs_dim,), np.float32)
         self.action_space = gym.spaces.Box(-1, 1, (2,), np.float32)
 
     def reset(self, *, seed=None, options=None):
         super().reset(seed=seed)
         c, agent = self.c, self.agent
+        self._forget_contacts()
         p.restoreState(self._saved, physicsClientId=c)
         agent.reset(self.np_random)
         xy, yaw = self._place(self.np_random)
@@ -201,6 +205,19 @@ class _Task(gym.Env):
         p.stepSimulation(physicsClientId=c)  # [O]'s extra step after placing everything (§1)
         self._read()
         return self._obs(), {}
+
+    def _forget_contacts(self):
+        """Empty every contact manifold, so no contact point or warm-start impulse outlives its episode.
+
+        restoreState only rewrites the manifolds its snapshot holds, and ours (taken before the first
+        step) holds none: without this, the last episode's contact points stay cached and steer the
+        next episode's first contacts. With every moving body far above the world and apart, one
+        collision pass drops every cached point; restoreState then puts the bodies back.
+        """
+        for i, body in enumerate(self._moving):
+            p.resetBasePositionAndOrientation(body, (0, 0, 1000 * (i + 1)), (0, 0, 0, 1),
+                                              physicsClientId=self.c)
+        p.performCollisionDetection(physicsClientId=self.c)
 
     def step(self, action):
         if self._t is None:

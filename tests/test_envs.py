@@ -319,3 +319,24 @@ def test_same_seed_same_trajectory(get, name):
     assert np.array_equal(env._obs(), other._obs())
     other.close()
     assert not np.array_equal(first[0], rollout(env, actions[:1], seed=8)[0])
+
+
+@pytest.mark.parametrize("name", envs.ENV_NAMES)
+def test_an_episode_is_a_function_of_its_seed_alone(get, name):
+    """After episodes of 30, 50 and 200 steps, an episode equals the same seed's first episode on a
+    fresh instance and the same seed's earlier episodes, also after check_env, bit for bit.
+    (restoreState used to leave the last episode's contact points cached; the Ball tasks drifted.)"""
+    env = get(name)  # an instance the tests above have used
+    actions = {seed: np.random.default_rng(seed).uniform(-1, 1, (200, 2)) for seed in (5, 6)}
+    fresh = envs.make(name)
+    first = rollout(fresh, actions[5], seed=5)  # its first n steps are its first 5n + 1 items
+    fresh.close()
+    lengths = (30, 50, 200)
+    episodes = {(seed, n): rollout(env, actions[seed][:n], seed=seed) for seed in (5, 6) for n in lengths}
+    for n in lengths:
+        assert _equal(episodes[5, n], first[:5 * n + 1]), n
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        check_env(env)
+    for (seed, n), episode in reversed(episodes.items()):  # the same seeds after other episodes
+        assert _equal(rollout(env, actions[seed][:n], seed=seed), episode), (seed, n)
