@@ -43,7 +43,7 @@ ALGOS = ("ppo", "td3")
 class Config:
     # run
     env: str = field(default="ball-run", metadata={"help": "Task: Ball or Car agent x Run, Circle or Reach."})
-    episodes: int = field(default=3000, metadata={"help": "Training episodes k (the paper: 3000), rounded up to a whole batch of --num-envs."})
+    episodes: int = field(default=3000, metadata={"help": "Training episodes k (the paper: 3000). If not a multiple of --num-envs, the last batch runs only the episodes left; they count like any other, but the agent does not learn from them."})
     seed: int = field(default=0, metadata={"help": "Seed of networks, exploration and every episode's start state."})
     window: int = field(default=100, metadata={"help": "Episodes in the running averages of return and safety (the paper: 100)."})
     out: str = field(default="runs", metadata={"help": "Folder that receives the run folder <env>-N<N>-<algo>-s<seed>/ (N<N> reads unconstrained with --unconstrained)."})
@@ -172,21 +172,72 @@ def summarize(rows: list[dict], last: int = 100) -> dict:
 CHECKPOINT_EVERY = 500  # episodes; also at the end and on Ctrl-C. Resume drops progress rows after the checkpoint.
 
 
+class Diverged(Exception):
+    """A non-finite action, loss or parameter: training cannot go on (the CLI says so and exits with 1)."""
+
+
+class DivergenceGuard:
+    """Spots the first non-finite action, loss or parameter of any agent, from what the loop sees of it.
+
+    Losses are the stats of `update()` whose key ends in "loss", each watched from its first finite value
+    on: an agent may report a loss it has not computed yet as NaN (TD3's actor loss before its first
+    delayed step), and other stats are NaN by design at times (PPO's explained variance of constant
+    returns). The parameters, of every torch module the agent holds, are checked at the end of each batch,
+    so no checkpoint holds a non-finite one; per update they would cost TD3 a few per cent, and a broken
+    actor or critic shows in the next action or loss anyway.
+    """
+
+    def __init__(self, agent, updates: int = 0):
+        self.modules = {name: m for name, m in vars(agent).items() if isinstance(m, torch.nn.Module)}
+        self.updates, self.losses = updates, set()  # updates: calls of agent.update() in the run so far
+
+    def check_action(self, action: np.ndarray, t: int) -> None:
+        bad = np.flatnonzero(~np.isfinite(action).all(axis=1))
+        if len(bad):
+            raise Diverged(f"at step {t} the action of env {bad[0]} is {action[bad[0]]} (after update {self.updates})")
+
+    def check_update(self, stats: dict[str, float]) -> None:
+        self.updates += 1
+        self.losses |= {key for key, v in stats.items() if key.endswith("loss") and math.isfinite(v)}
+        bad = [f"{key} = {v}" for key, v in stats.items() if key in self.losses and not math.isfinite(v)]
+        if bad:
+            raise Diverged(f"update {self.updates} returned {', '.join(bad)}")
+
+    def check_parameters(self) -> None:
+        bad = [name for name, m in self.modules.items() if not all(p.isfinite().all() for p in m.parameters())]
+        if bad:
+            raise Diverged(f"after update {self.updates} the parameters of {', '.join(bad)} are not all finite")
+
+
+def suspects(cfg: Config, lam: float) -> str:
+    """The settings that most often make a run diverge, with their values in this run."""
+    opts = asdict(cfg.agent_config())
+    out = [f"--agent-opt {key}={opts[key]}" for key in ("lr", "max_grad_norm") if key in opts]
+    if lam > 0:  # lam scales the training reward r + lam * g
+        out.append(f"lam = {lam:.4g} (--lam-lr {cfg.lam_lr}, "
+                   + ("no --lam-max)" if cfg.lam_max is None else f"--lam-max {cfg.lam_max})"))
+    return ", ".join(out)
+
+
 def make_agent(cfg: Config, obs_dim: int, act_dim: int):
     return (PPO if cfg.algo == "ppo" else TD3)(obs_dim, act_dim, cfg.num_envs, cfg.agent_config(), seed=cfg.seed)
 
 
-def rollout(vec, agent, seeds: list[int], deterministic: bool, N: int, learn=None):
+def rollout(vec, agent, seeds: list[int], deterministic: bool, N: int, learn=None, guard=None):
     """Run one lockstep batch of episodes; return per-episode (return, cost, S, sum_t g_t) and the stats
-    of the agent's updates. With `learn = lam`, transitions go to the agent (reward and g apart) and it
-    updates when ready.
+    of the agent's updates. With `learn = lam`, transitions go to the agent (reward and g apart), it
+    updates when ready, and `guard` (a DivergenceGuard) checks every action, every update and, at the
+    end, the parameters.
     """
     obs = np.stack([env.reset(seed=s)[0] for env, s in zip(vec, seeds)])
     n = len(vec)
     ret, cost, g_sum, safe_run = np.zeros(n), np.zeros(n), np.zeros(n), np.zeros(n, dtype=np.int64)
-    S, updates = np.ones(n, dtype=bool), []
+    S, updates, t = np.ones(n, dtype=bool), [], 0
     while True:
         action = agent.act(obs, deterministic=deterministic)
+        t += 1
+        if learn is not None:
+            guard.check_action(action, t)
         steps = [env.step(a) for env, a in zip(vec, action)]
         next_obs = np.stack([st[0] for st in steps])
         r = np.array([st[1] for st in steps])
@@ -201,16 +252,25 @@ def rollout(vec, agent, seeds: list[int], deterministic: bool, N: int, learn=Non
             agent.store(obs, action, r, g, terminated, truncated, next_obs)   # line 4: r and g kept apart
             if agent.ready():
                 updates.append(agent.update(learn))       # lines 6-8: primal step on r + lam * g
+                guard.check_update(updates[-1])
         obs = next_obs
         if (terminated | truncated).all():                # lockstep: every task ends only at the horizon
+            if learn is not None:
+                guard.check_parameters()
             return ret, cost, S, g_sum, updates
 
 
 def train(cfg: Config, run_dir: Path | None = None, resume: bool = False, on_batch=None) -> list[dict]:
     """Algorithm 1. Returns one row per episode; with `run_dir`, also writes the run's files.
 
+    Exactly cfg.episodes episodes run. If that is not a multiple of num_envs, the last batch runs only the
+    episodes left: they are rows and dual steps like any other, but the agent acts in them without learning
+    from them, since it takes transitions of all num_envs envs at once (PPO's rollout buffer has a column
+    per env). Running the full width instead would train on episodes no row records.
+
     Ctrl-C (SIGINT) ends the current batch of episodes, then saves; a second Ctrl-C aborts at once, and
-    a resume then starts from the last periodic checkpoint.
+    a resume then starts from the last periodic checkpoint. A non-finite action, loss or parameter raises
+    Diverged, saving nothing, so the last checkpoint stays the last good state.
     """
     # seed: networks and exploration from the agent's own generators, starts from episode_seed
     torch.set_num_threads(1)
@@ -223,6 +283,7 @@ def train(cfg: Config, run_dir: Path | None = None, resume: bool = False, on_bat
         lam, rows = ckpt["lam"], read_csv(run_dir / "progress.csv")[: ckpt["episode"]]
         update_rows = [u for u in read_csv(run_dir / "updates.csv") if u["episode"] <= ckpt["episode"]]
     logs = (CsvLog(run_dir / "progress.csv", rows), CsvLog(run_dir / "updates.csv", update_rows)) if run_dir else None
+    guard = DivergenceGuard(agent, updates=sum(u["updates"] for u in update_rows))
     stop = {"now": False}
 
     def on_sigint(*_):
@@ -235,11 +296,17 @@ def train(cfg: Config, run_dir: Path | None = None, resume: bool = False, on_bat
     try:
         while len(rows) < cfg.episodes and not stop["now"]:                       # line 1: for k = 0, 1, ...
             k = len(rows)
-            seeds = [episode_seed(cfg.seed, 0, k + i) for i in range(cfg.num_envs)]
+            n = min(cfg.num_envs, cfg.episodes - k)  # the last batch runs only the episodes left
+            seeds = [episode_seed(cfg.seed, 0, k + i) for i in range(n)]
             # lines 2-8: roll out with lam^k frozen, the agent updating on r + lam^k * g when ready
             lam_k = lam
-            ret, cost, S, g_sum, updates = rollout(vec, agent, seeds, False, cfg.N, learn=lam_k)
-            for i in range(cfg.num_envs):
+            learn = lam_k if n == cfg.num_envs else None  # a narrower batch is not learned from (see above)
+            try:
+                ret, cost, S, g_sum, updates = rollout(vec[:n], agent, seeds, False, cfg.N, learn, guard)
+            except Diverged as e:
+                raise Diverged(f"Training diverged in episodes {k + 1}-{k + n}: {e}. "
+                               f"Most likely at fault: {suspects(cfg, lam_k)}.") from None
+            for i in range(n):
                 row = dict(episode=k + i + 1, steps=steps + (i + 1) * cfg.horizon, **{"return": float(ret[i])},
                            cost=float(cost[i]), safe=int(S[i]), g_sum=float(g_sum[i]), lam=lam_k)
                 recent.append(row)
@@ -250,9 +317,9 @@ def train(cfg: Config, run_dir: Path | None = None, resume: bool = False, on_bat
                 rows.append(row)
                 if not cfg.unconstrained:                                       # lines 9-10: dual step with S
                     lam = dual_step(lam, float(S[i]), cfg.delta, cfg.lam_lr, cfg.lam_max)
-            steps += cfg.num_envs * cfg.horizon
+            steps += n * cfg.horizon
             if logs:
-                logs[0].write(rows[-cfg.num_envs:])
+                logs[0].write(rows[-n:])
                 if updates:  # the batch's updates, averaged (TD3 makes one per step)
                     logs[1].write([{"episode": len(rows), "updates": len(updates),
                                     **{key: float(np.mean([u[key] for u in updates])) for key in updates[0]}}])
@@ -326,16 +393,16 @@ def load_config(run_dir: Path) -> Config:
 def evaluate(cfg: Config, run_dir: Path, episodes: int) -> dict:
     """Run the saved policy deterministically on fresh start states; exact bound on P(episode safe)."""
     torch.set_num_threads(1)
-    vec = [envs.make(cfg.env, horizon=cfg.horizon) for _ in range(cfg.num_envs)]
+    vec = [envs.make(cfg.env, horizon=cfg.horizon) for _ in range(min(cfg.num_envs, episodes))]
     agent = make_agent(cfg, vec[0].observation_space.shape[0], vec[0].action_space.shape[0])
     agent.load_state_dict(torch.load(run_dir / "checkpoint.pt", weights_only=False)["agent"])
     rets, costs, safes = [], [], []
     for k in range(0, episodes, cfg.num_envs):
-        ret, cost, S, _, _ = rollout(vec, agent, [episode_seed(cfg.seed, 1, k + i) for i in range(cfg.num_envs)], True, cfg.N)
+        n = min(cfg.num_envs, episodes - k)  # the last batch runs only the episodes left
+        ret, cost, S, _, _ = rollout(vec[:n], agent, [episode_seed(cfg.seed, 1, k + i) for i in range(n)], True, cfg.N)
         rets += list(ret); costs += list(cost); safes += list(S)
     for env in vec:
         env.close()
-    rets, costs, safes = rets[:episodes], costs[:episodes], safes[:episodes]
     k_safe = int(np.sum(safes))
     return {"episodes": episodes, "return_mean": float(np.mean(rets)), "cost_mean": float(np.mean(costs)),
             "safe_rate": k_safe / episodes, "safe_rate_lower95": clopper_pearson_lower(k_safe, episodes),
@@ -453,8 +520,18 @@ def cli(ctx, resume, **options):
         if run_dir.exists():
             raise click.UsageError(f"{run_dir} exists already: continue it with --resume {run_dir}, "
                                    "or pick another --seed or --out")
-    with Reporter(cfg, live=cfg.live and sys.stdout.isatty()) as report:
-        summary = launch(cfg, run_dir, resume=bool(resume), on_batch=report)
+    try:
+        with Reporter(cfg, live=cfg.live and sys.stdout.isatty()) as report:
+            summary = launch(cfg, run_dir, resume=bool(resume), on_batch=report)
+    except Diverged as e:  # exit code 1, one message
+        if (run_dir / "checkpoint.pt").is_file():
+            where = (f"The last checkpoint, from before this, is intact: python gspd.py --resume {run_dir} continues "
+                     "from it with the same settings (so it would diverge here again); for other settings, start a "
+                     "new run with another --out.")
+        else:
+            where = (f"No checkpoint was saved before this (the first comes at episode {CHECKPOINT_EVERY}): remove "
+                     f"{run_dir}, or pick another --out, to start again with other settings.")
+        raise click.ClickException(f"{e}\n{where}")
     if summary is None:
         click.echo(f"Stopped; progress and checkpoint are saved.\nResume with: python gspd.py --resume {run_dir}")
         return
