@@ -187,9 +187,11 @@ class DivergenceGuard:
     actor or critic shows in the next action or loss anyway.
     """
 
-    def __init__(self, agent, updates: int = 0):
+    def __init__(self, agent, update_rows: list[dict] = ()):
+        """`update_rows`: the run's rows of updates.csv so far, so a resumed run counts and watches on."""
         self.modules = {name: m for name, m in vars(agent).items() if isinstance(m, torch.nn.Module)}
-        self.updates, self.losses = updates, set()  # updates: calls of agent.update() in the run so far
+        self.updates = sum(u["updates"] for u in update_rows)  # calls of agent.update() in the run so far
+        self.losses = {key for u in update_rows for key, v in u.items() if key.endswith("loss") and math.isfinite(v)}
 
     def check_action(self, action: np.ndarray, t: int) -> None:
         bad = np.flatnonzero(~np.isfinite(action).all(axis=1))
@@ -283,7 +285,7 @@ def train(cfg: Config, run_dir: Path | None = None, resume: bool = False, on_bat
         lam, rows = ckpt["lam"], read_csv(run_dir / "progress.csv")[: ckpt["episode"]]
         update_rows = [u for u in read_csv(run_dir / "updates.csv") if u["episode"] <= ckpt["episode"]]
     logs = (CsvLog(run_dir / "progress.csv", rows), CsvLog(run_dir / "updates.csv", update_rows)) if run_dir else None
-    guard = DivergenceGuard(agent, updates=sum(u["updates"] for u in update_rows))
+    guard = DivergenceGuard(agent, update_rows)
     stop = {"now": False}
 
     def on_sigint(*_):

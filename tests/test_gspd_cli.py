@@ -1,10 +1,12 @@
-"""gspd.py end to end on tiny budgets: the CLI, its errors, its files, resume, eval, and the dual variable."""
+"""gspd.py end to end on tiny budgets: the CLI, its errors, its files, resume, eval, divergence and the dual variable."""
 import csv
 import json
 import os
 import signal
 
+import numpy as np
 import pytest
+import torch
 from click.testing import CliRunner
 
 import gspd
@@ -86,27 +88,111 @@ def test_resume_and_eval_of_what_is_not_a_run(tmp_path):
     assert list((tmp_path / "empty").iterdir()) == []
 
 
-@pytest.mark.parametrize("algo", [[], TD3_TINY], ids=["ppo", "td3"])
-def test_sigint_then_resume_equals_an_uninterrupted_run(tmp_path, monkeypatch, algo):
-    args = ["--env", "ball-run", *TINY, "--episodes", "12", *algo]
+@pytest.mark.parametrize("args, cut", [
+    ([*TINY, "--episodes", "12"], 4),
+    ([*TINY, *TD3_TINY, "--episodes", "12"], 4),
+    # horizon 40 (resumed envs are fresh, the others have run episodes before), 3 batches before the cut and
+    # 3 + a narrower last one after it; 2 epochs per update keep it quick
+    ([*TINY, "--horizon", "40", "--episodes", "13", "--agent-opt", "update_epochs=2"], 6)],
+    ids=["ppo", "td3", "ppo-horizon-40"])
+def test_sigint_then_resume_equals_an_uninterrupted_run(tmp_path, monkeypatch, args, cut):
+    args = ["--env", "ball-run", *args]
     assert run(args, tmp_path / "straight").exit_code == 0
 
     report = gspd.Reporter.__call__
 
-    def interrupt_after_two_batches(self, rows):
+    def interrupt(self, rows):
         report(self, rows)
-        if len(rows) == 4:
+        if len(rows) == cut:
             os.kill(os.getpid(), signal.SIGINT)  # a real Ctrl-C: the loop ends the batch and saves
-    monkeypatch.setattr(gspd.Reporter, "__call__", interrupt_after_two_batches)
+    monkeypatch.setattr(gspd.Reporter, "__call__", interrupt)
     res = run(args, tmp_path / "cut")
     assert res.exit_code == 0 and "Resume with" in res.output, res.output
     (run_dir,) = (tmp_path / "cut").iterdir()
-    assert len(progress(run_dir)) == 4 and not (run_dir / "summary.json").exists()
+    assert len(progress(run_dir)) == cut and not (run_dir / "summary.json").exists()
 
     res = CliRunner().invoke(gspd.cli, ["--resume", str(run_dir)])
     assert res.exit_code == 0, res.output
     assert progress(run_dir) == progress(tmp_path / "straight" / run_dir.name)
     assert (run_dir / "updates.csv").read_text() == (tmp_path / "straight" / run_dir.name / "updates.csv").read_text()
+
+
+def test_episodes_runs_exactly_that_many_and_a_narrower_last_batch_is_not_learned_from(tmp_path, monkeypatch):
+    assert run([*TINY, "--episodes", "4"], tmp_path / "four").exit_code == 0
+    res = run([*TINY, "--episodes", "5"], tmp_path / "five")  # 2 envs: two batches, then one episode
+    assert res.exit_code == 0, res.output
+    four, five = tmp_path / "four" / "ball-run-N5-ppo-s0", tmp_path / "five" / "ball-run-N5-ppo-s0"
+    rows = progress(five)
+    assert [int(r["episode"]) for r in rows] == [1, 2, 3, 4, 5] and int(rows[-1]["steps"]) == 5 * 20
+    assert rows[:4] == progress(four) and json.loads((five / "summary.json").read_text())["episodes"] == 5
+    assert (five / "updates.csv").read_text() == (four / "updates.csv").read_text()  # no update after episode 4
+    actor = [torch.load(d / "checkpoint.pt", weights_only=False)["agent"]["actor"] for d in (four, five)]
+    assert all(torch.equal(actor[0][key], actor[1][key]) for key in actor[0])
+
+    widths, rollout = [], gspd.rollout
+
+    def rollout_counting_envs(vec, *args, **kwargs):
+        widths.append(len(vec))
+        return rollout(vec, *args, **kwargs)
+    monkeypatch.setattr(gspd, "rollout", rollout_counting_envs)
+    assert CliRunner().invoke(gspd.cli, ["eval", str(five), "--episodes", "3"]).exit_code == 0
+    assert widths == [2, 1] and json.loads((five / "eval.json").read_text())["episodes"] == 3
+
+
+def test_divergence_guard_watches_actions_losses_once_finite_and_parameters():
+    class Agent:  # all the guard sees of an agent: its torch modules
+        def __init__(self):
+            self.critic, self.rng = torch.nn.Linear(2, 1), np.random.default_rng(0)
+    agent = Agent()
+    guard = gspd.DivergenceGuard(agent)
+    guard.check_action(np.zeros((2, 2)), t=1)
+    with pytest.raises(gspd.Diverged, match=r"step 4 the action of env 1 is \[ 0. nan\] \(after update 0\)"):
+        guard.check_action(np.array([[0.0, 0.0], [0.0, np.nan]]), t=4)
+    guard.check_update({"actor_loss": np.nan, "critic_loss": 1.0, "explained_var": np.nan})  # not computed yet / by design
+    guard.check_update({"actor_loss": 0.5, "critic_loss": 1.0, "explained_var": np.nan})
+    with pytest.raises(gspd.Diverged, match="update 3 returned actor_loss = nan"):
+        guard.check_update({"actor_loss": np.nan, "critic_loss": 1.0, "explained_var": 0.5})
+    guard.check_parameters()
+    with torch.no_grad():
+        agent.critic.weight[0, 0] = np.inf
+    with pytest.raises(gspd.Diverged, match="after update 3 the parameters of critic are not all finite"):
+        guard.check_parameters()
+
+
+@pytest.mark.parametrize("algo, lr", [([], 1e3), (TD3_TINY, 1e6)], ids=["ppo", "td3"])
+def test_a_diverging_run_ends_with_one_message_and_exit_code_1(tmp_path, algo, lr):
+    res = run(["--env", "ball-run", *TINY, *algo, "--agent-opt", f"lr={lr}"], tmp_path)
+    assert res.exit_code == 1 and "Traceback" not in res.output, res.output
+    run_dir = tmp_path / f"ball-run-N5-{'td3' if algo else 'ppo'}-s0"
+    message = res.output.split("Error: ")[1]
+    assert message.startswith("Training diverged in episodes ") and "update 1" in message, message
+    assert ("nan" in message or "not all finite" in message) and f"--agent-opt lr={lr}" in message
+    assert "No checkpoint was saved before this" in message and str(run_dir) in message
+    assert not (run_dir / "checkpoint.pt").exists() and not (run_dir / "summary.json").exists()
+
+
+def test_divergence_keeps_the_last_good_checkpoint_and_resume_replays_it(tmp_path, monkeypatch):
+    make_agent = gspd.make_agent
+
+    def agent_whose_third_update_diverges(*args):
+        agent = make_agent(*args)
+        update = agent.update
+
+        def update_and_report(lam):  # PPO updates once per batch here and counts its updates, checkpoint included
+            stats = update(lam)
+            return {**stats, "test_loss": np.nan if agent.updates == 3 else 1.0}
+        agent.update = update_and_report
+        return agent
+    monkeypatch.setattr(gspd, "make_agent", agent_whose_third_update_diverges)
+    monkeypatch.setattr(gspd, "CHECKPOINT_EVERY", 4)
+    res = run(TINY, tmp_path)
+    (run_dir,) = tmp_path.iterdir()
+    expected = "Training diverged in episodes 5-6: update 3 returned test_loss = nan."
+    assert res.exit_code == 1 and expected in res.output and f"--resume {run_dir}" in res.output, res.output
+    assert torch.load(run_dir / "checkpoint.pt", weights_only=False)["episode"] == 4
+    assert len(progress(run_dir)) == 4
+    res = CliRunner().invoke(gspd.cli, ["--resume", str(run_dir)])  # exact, so it diverges at the same point
+    assert res.exit_code == 1 and expected in res.output, res.output
 
 
 def test_dual_variable_rises_on_unsafe_episodes_and_falls_on_safe_ones():
