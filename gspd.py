@@ -183,20 +183,20 @@ class DivergenceGuard:
     on: an agent may report a loss it has not computed yet as NaN (TD3's actor loss before its first
     delayed step), and other stats are NaN by design at times (PPO's explained variance of constant
     returns). The parameters, of every torch module the agent holds, are checked at the end of each batch,
-    so no checkpoint holds a non-finite one; per update they would cost TD3 a few per cent, and a broken
+    so no checkpoint holds a non-finite one; per update they would cost TD3 about 2 %, and a broken
     actor or critic shows in the next action or loss anyway.
     """
 
-    def __init__(self, agent, update_rows: list[dict] = ()):
+    def __init__(self, agent, update_rows=()):
         """`update_rows`: the run's rows of updates.csv so far, so a resumed run counts and watches on."""
         self.modules = {name: m for name, m in vars(agent).items() if isinstance(m, torch.nn.Module)}
         self.updates = sum(u["updates"] for u in update_rows)  # calls of agent.update() in the run so far
         self.losses = {key for u in update_rows for key, v in u.items() if key.endswith("loss") and math.isfinite(v)}
 
     def check_action(self, action: np.ndarray, t: int) -> None:
-        bad = np.flatnonzero(~np.isfinite(action).all(axis=1))
-        if len(bad):
-            raise Diverged(f"at step {t} the action of env {bad[0]} is {action[bad[0]]} (after update {self.updates})")
+        if not np.isfinite(action).all():
+            i = np.flatnonzero(~np.isfinite(action).all(axis=1))[0]
+            raise Diverged(f"at step {t} the action of env {i} is {action[i]} (after update {self.updates})")
 
     def check_update(self, stats: dict[str, float]) -> None:
         self.updates += 1
