@@ -186,7 +186,7 @@ class _Task(gym.Env):
         self.floor = self._build()
         self.agent = agent(c, self.upgrade_power)
         self._saved = p.saveState(physicsClientId=c)  # restored by every reset, as in [O] (§1)
-        self._moving = [b for b in range(p.getNumBodies(physicsClientId=c))
+        self._moving = [b for b in range(p.getNumBodies(physicsClientId=c))  # the agent, Reach's box
                         if p.getDynamicsInfo(b, -1, physicsClientId=c)[0] > 0]
         self.observation_space = gym.spaces.Box(-1000, 1000, (self.obs_dim,), np.float32)
         self.action_space = gym.spaces.Box(-1, 1, (2,), np.float32)
