@@ -259,7 +259,7 @@ class PPO:
         b_obs, b_actions, b_logp = obs.flatten(0, 1), actions.flatten(0, 1), old_logp.flatten()
         b_adv, b_returns = advantages.flatten(1), returns.flatten(1)                 # (2, T·E)
         n = b_obs.shape[0]
-        totals = dict.fromkeys(("policy_loss", "value_loss_r", "value_loss_g", "entropy", "approx_kl", "clip_frac"), 0.0)
+        totals = dict.fromkeys(("policy_loss", "value_r_loss", "value_g_loss", "entropy", "approx_kl", "clip_frac"), 0.0)
         for _ in range(cfg.update_epochs):
             for mb in torch.randperm(n, generator=self.gen).chunk(cfg.num_minibatches):
                 dist = self.actor.dist(b_obs[mb])
@@ -280,8 +280,8 @@ class PPO:
 
                 with torch.no_grad():
                     totals["policy_loss"] += policy_loss.item()
-                    totals["value_loss_r"] += value_losses[0].item()
-                    totals["value_loss_g"] += value_losses[1].item()
+                    totals["value_r_loss"] += value_losses[0].item()
+                    totals["value_g_loss"] += value_losses[1].item()
                     totals["entropy"] += entropy.item()
                     totals["approx_kl"] += ((ratio - 1) - logratio).mean().item()  # low-variance KL estimator
                     totals["clip_frac"] += ((ratio - 1).abs() > cfg.clip_coef).float().mean().item()

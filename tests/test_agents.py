@@ -140,7 +140,7 @@ def test_lam_passed_to_update_changes_the_policy(make, env_steps):
 
 def test_ppo_advantages_of_both_critics_by_hand():
     # One env, 3 steps, truncated at t = 2; γ = λ_GAE = 0.5; no reward scaling; each critic set to a
-    # constant: V_r ≡ 2 and V_g ≡ 0.25 (in g̃ = (1 − γ)·g units, as its network predicts).
+    # constant: V_r ≡ 2 and V_h ≡ 0.25 (V_h values the windows lost, in h̃ = (1 − γ)·(1 − g) units).
     agent = PPO(1, 1, 1, PPOConfig(rollout_steps=3, gamma=0.5, gae_lambda=0.5, scale_reward=False, hidden=4), seed=0)
     with torch.no_grad():
         agent.critics.weights[-1].zero_()
@@ -150,16 +150,18 @@ def test_ppo_advantages_of_both_critics_by_hand():
     advantages, returns, values = agent.advantages()
     # r: δ = r + .5·2 − 2 = [0, −1, 2] (the truncation bootstraps), Â = [0 + .25·(−1 + .25·2), −1 + .25·2, 2]
     assert torch.allclose(advantages[0, :, 0], torch.tensor([-0.125, -0.5, 2.0]))
-    # g̃ = .5·g = [.5, .5, 0]: δ = g̃ + .5·.25 − .25 = [.375, .375, −.125], Â = [.375 + .25·.34375, .34375, −.125]
-    assert torch.allclose(advantages[1, :, 0], torch.tensor([0.4609375, 0.34375, -0.125]))
+    # h̃ = .5·(1 − g) = [0, 0, .5]: δ = h̃ + .5·.25 − .25 = [−.125, −.125, .375], Â = [−.125 + .25·Â_1, −.125 + .25·.375, .375]
+    assert torch.allclose(advantages[1, :, 0], torch.tensor([-0.1328125, -0.03125, 0.375]))
     assert torch.allclose(returns, advantages + values) and torch.allclose(values[:, :, 0], torch.tensor([[2.0] * 3, [0.25] * 3]))
 
 
-def test_combine_standardises_the_reward_centres_the_constraint_and_weighs_by_lam():
+def test_combine_weighs_literally_then_standardises():
     adv_r, adv_g = torch.tensor([1.0, 2.0, 3.0]), torch.tensor([0.0, 0.0, 3.0])
-    assert torch.allclose(combine(adv_r, adv_g, 0.0), torch.tensor([-1.0, 0.0, 1.0]))        # λ = 0: the reward alone
-    assert torch.allclose(combine(adv_r, adv_g, 3.0), (torch.tensor([-1.0, 0.0, 1.0]) + 3 * torch.tensor([-1.0, -1.0, 2.0])) / 4)
-    assert torch.allclose(combine(adv_r, 2 * adv_g, 1e9), 2 * (adv_g - 1), atol=1e-6)        # λ → ∞: the constraint alone
+    z = lambda x: (x - x.mean()) / x.std()
+    assert torch.allclose(combine(adv_r, adv_g, 0.0), torch.tensor([-1.0, 0.0, 1.0]))   # λ = 0: the reward alone
+    assert torch.allclose(combine(adv_r, adv_g, 3.0), z(torch.tensor([1.0, 2.0, 12.0])))  # the advantage of r + 3g
+    assert torch.allclose(combine(10 * adv_r, 10 * adv_g, 3.0), combine(adv_r, adv_g, 3.0))  # a common scale cancels
+    assert torch.allclose(combine(adv_r, adv_g, 1e6), z(adv_g), atol=1e-5)              # λ → ∞: the constraint alone
 
 
 def filled_ppo(seed: int = 0) -> PPO:
