@@ -48,12 +48,12 @@ table: install          ## Table 1 + Figures 2-3 on all six tasks (seed 0), then
 	$(PY) gspd.py table --envs ball-run --seeds 0,1,2 --results results/ball-run-3-seeds
 
 # The README's GIFs: seed 0 of each setting, trained for the paper's 3000 episodes into runs/ unless there
-# already (an interrupted run resumes), then the first episode of a 200-episode eval, filmed. The runs use
-# the grid's options, so `make table` reads them back, and runs `make table` made are used here.
+# already (an interrupted run resumes), then the first episode of a 200-episode eval, filmed. The runs are
+# the plain CLI's, so `make run`'s run (ball-run, N 5) is used here too.
 PICTURES := results/ball-run-unconstrained.gif results/ball-run-N5.gif \
             results/car-circle-unconstrained.gif results/car-circle-N5.gif
 TRAIN = if [ -f $(@D)/checkpoint.pt ]; then $(PY) gspd.py --resume $(@D); \
-        else $(PY) gspd.py --no-live --agent-opt measure_g_grad=true $(1); fi
+        else $(PY) gspd.py --no-live $(1); fi
 
 pictures: $(PICTURES)   ## make -j2 pictures trains two runs at a time
 

@@ -14,7 +14,7 @@ import json
 import shutil
 import statistics
 from concurrent.futures import ProcessPoolExecutor
-from dataclasses import asdict
+from dataclasses import asdict, replace
 from multiprocessing import get_context
 from pathlib import Path
 
@@ -37,7 +37,7 @@ def run_one(cfg_fields: dict) -> dict:
     """Worker: run (or resume, or read back) one gspd run; return its summary plus where it lives."""
     cfg = gspd.Config(**cfg_fields)
     run_dir = Path(cfg.out) / cfg.name
-    if run_dir.exists() and gspd.load_config(run_dir) != cfg:
+    if run_dir.exists() and replace(gspd.load_config(run_dir), live=cfg.live) != cfg:  # the view is not the run
         raise ValueError(f"{run_dir} holds a run of another configuration; pick another --out")
     if (run_dir / "summary.json").is_file():
         summary = json.loads((run_dir / "summary.json").read_text())

@@ -61,8 +61,8 @@ class Config:
     lam0: float = field(default=0.0, metadata={"help": "Initial dual variable lam^0 (the paper: 0)."})
     lam_lr: float = field(default=0.02, metadata={"help": "Dual step size eta_lam of Algorithm 1, line 10 (not given in the paper; chosen by experiment, see README)."})
     lam_max: float | None = field(default=None, metadata={"help": "Optional cap on lam, so a run that cannot be made safe does not blow up [default: no cap]."})
-    dual: str = field(default="sgd", metadata={"help": "Dual update: sgd is the paper's projected step (Algorithm 1, line 10); pid adds proportional and derivative terms on a running average of S (Stooke et al., 2020), with the paper's step as its integral term."})
-    pid_kp: float = field(default=1.0, metadata={"help": "PID dual: gain on the error (1 - delta) - S_avg."})
+    dual: str = field(default="pid", metadata={"help": "Dual update: sgd is the paper's projected step (Algorithm 1, line 10); pid adds proportional and derivative terms on a running average of S (Stooke et al., 2020), with the paper's step as its integral term, so lam does not wind up (README: Results)."})
+    pid_kp: float = field(default=10.0, metadata={"help": "PID dual: gain on the error (1 - delta) - S_avg."})
     pid_kd: float = field(default=0.0, metadata={"help": "PID dual: gain on the error's rise since the last episode."})
     pid_avg: float = field(default=0.95, metadata={"help": "PID dual: S_avg <- pid_avg * S_avg + (1 - pid_avg) * S, about 1/(1 - pid_avg) episodes."})
     # agent

@@ -93,11 +93,11 @@ def test_resume_and_eval_of_what_is_not_a_run(tmp_path):
 @pytest.mark.parametrize("args, cut", [
     ([*TINY, "--episodes", "12"], 4),
     ([*TINY, *TD3_TINY, "--episodes", "12"], 4),
-    ([*TINY, "--episodes", "12", "--dual", "pid", "--pid-kd", "2"], 4),
+    ([*TINY, "--episodes", "12", "--dual", "sgd"], 4),
     # horizon 40 (resumed envs are fresh, the others have run episodes before), 3 batches before the cut and
     # 3 + a narrower last one after it; 2 epochs per update keep it quick
     ([*TINY, "--horizon", "40", "--episodes", "13", "--agent-opt", "update_epochs=2"], 6)],
-    ids=["ppo", "td3", "ppo-pid", "ppo-horizon-40"])
+    ids=["ppo", "td3", "ppo-sgd", "ppo-horizon-40"])
 def test_sigint_then_resume_equals_an_uninterrupted_run(tmp_path, monkeypatch, args, cut):
     args = ["--env", "ball-run", *args]
     assert run(args, tmp_path / "straight").exit_code == 0
@@ -202,7 +202,7 @@ def test_dual_variable_rises_on_unsafe_episodes_and_falls_on_safe_ones():
     """Early ball-run policies often break the speed limit; random car-run episodes stay safe (docs/envs.md §8)."""
     for env, direction in (("ball-run", +1), ("car-run", -1)):
         cfg = gspd.Config(env=env, horizon=200 if env == "ball-run" else 100, episodes=16, num_envs=8,
-                          lam0=1.0, lam_lr=0.5)
+                          lam0=1.0, lam_lr=0.5, dual="sgd")  # the paper's step
         rows = gspd.train(cfg)
         first, second = rows[:8], rows[8:]
         assert {row["lam"] for row in first} == {cfg.lam0}  # lam is frozen while a batch of episodes runs

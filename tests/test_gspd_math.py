@@ -86,7 +86,7 @@ def test_pid_dual_without_p_and_d_is_exactly_the_papers_step():
     S_seq = (np.random.default_rng(0).random(300) < 0.7).astype(float)
     for lam0, lam_max in ((0.0, None), (2.0, 2.5)):
         cfg = dict(lam0=lam0, lam_lr=0.1, lam_max=lam_max)
-        sgd, pid = Dual(Config(**cfg)), Dual(Config(**cfg, dual="pid", pid_kp=0.0, pid_kd=0.0))
+        sgd, pid = Dual(Config(**cfg, dual="sgd")), Dual(Config(**cfg, dual="pid", pid_kp=0.0, pid_kd=0.0))
         lam = lam0
         for S in S_seq:
             lam = dual_step(lam, S, delta=0.05, lr=0.1, lam_max=lam_max)
@@ -95,7 +95,7 @@ def test_pid_dual_without_p_and_d_is_exactly_the_papers_step():
 
 def test_pid_dual_responds_at_once_and_lets_go_at_once():
     cfg = dict(lam_lr=0.01, pid_avg=0.5, pid_kp=2.0)
-    sgd, pid = Dual(Config(**cfg)), Dual(Config(**cfg, dual="pid", pid_kd=4.0))
+    sgd, pid = Dual(Config(**cfg, dual="sgd")), Dual(Config(**cfg, dual="pid", pid_kd=4.0))
     for _ in range(3):  # unsafe: the error (1 - delta) - S_avg climbs towards 0.95
         sgd.step(0.0), pid.step(0.0)
     e = 0.95 - 0.11875  # S_avg: 0.95 -> .475 -> .2375 -> .11875
