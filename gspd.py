@@ -93,7 +93,7 @@ class Config:
     def agent_config(self) -> PPOConfig | TD3Config:
         """The agent's hyper-parameters: its defaults, PPO's rollout set to one episode, then --agent-opt.
 
-        PPO's annealed learning rate reaches 0 at the run's last update, unless total_updates is given.
+        PPO's learning rate decays linearly towards 0 over the run's updates (total_updates=0 keeps it constant).
         """
         kind = PPOConfig if self.algo == "ppo" else TD3Config
         types = {f.name: type(f.default) for f in fields(kind)}
@@ -104,7 +104,7 @@ class Config:
                 raise ValueError(f"agent-opt {key!r} is not a {kind.__name__} field; valid: {', '.join(types)}")
             opts[key] = value.lower() in ("1", "true", "yes") if types[key] is bool else types[key](value)
         if kind is PPOConfig and "total_updates" not in opts:
-            opts["total_updates"] = -(-self.episodes * self.horizon // (self.num_envs * opts["rollout_steps"]))
+            opts["total_updates"] = self.episodes // self.num_envs * self.horizon // opts["rollout_steps"]  # full batches
         return kind(**opts)
 
     @property

@@ -43,8 +43,7 @@ class PPOConfig:
     num_minibatches: int = field(default=8, metadata={"help": "minibatches per pass (8 envs x 200 steps: 200 each)"})
     lr: float = field(default=3e-4, metadata={"help": "Adam learning rate"})
     adam_eps: float = field(default=1e-5, metadata={"help": "Adam epsilon"})
-    anneal_lr: bool = field(default=False, metadata={"help": "decay the lr linearly to 0 over total_updates"})
-    total_updates: int = field(default=0, metadata={"help": "updates the lr decay spans (needed with anneal_lr)"})
+    total_updates: int = field(default=0, metadata={"help": "the lr decays linearly to 0 over this many updates (0: constant lr)"})
     max_grad_norm: float = field(default=0.5, metadata={"help": "global gradient-norm clip"})
     ent_coef: float = field(default=0.0, metadata={"help": "entropy bonus coefficient c_e"})
     vf_coef: float = field(default=0.5, metadata={"help": "value-loss coefficient c_v"})
@@ -192,8 +191,6 @@ class PPO:
         self.ret_rms = RunningMeanStd()
         self.buffer = RolloutBuffer(cfg.rollout_steps, num_envs, obs_dim, act_dim)
         self.updates = 0
-        if cfg.anneal_lr and cfg.total_updates <= 0:
-            raise ValueError("anneal_lr needs total_updates > 0")
         self._sampled: np.ndarray | None = None  # the last unclipped sample, for store()
 
     def reward_scale(self) -> float:
@@ -246,7 +243,7 @@ class PPO:
 
     def update(self, lam: float) -> dict[str, float]:
         cfg, buf = self.cfg, self.buffer
-        if cfg.anneal_lr:
+        if cfg.total_updates > 0:  # annealed, so the policy settles by the end of the run (CleanRL's default)
             for group in self.optimizer.param_groups:
                 group["lr"] = cfg.lr * max(0.0, 1.0 - self.updates / cfg.total_updates)
 

@@ -332,3 +332,9 @@ def test_same_seed_same_parameters(make, env_steps):
         train(agent, 4, env_steps, lam=1.0, g_fn=g_near_origin)
         runs.append(params(agent))
     assert same(runs[0], runs[1]) and not same(runs[0], runs[2])
+
+
+def test_ppo_lr_decays_to_zero_over_total_updates():
+    agent, lrs = PPO(1, 1, 4, PPOConfig(rollout_steps=20, total_updates=4, lr=1e-3), seed=0), []
+    train(agent, 4, 80, on_step=lambda step, obs: lrs.append(agent.optimizer.param_groups[0]["lr"]) if step % 20 == 19 else None)
+    assert lrs == pytest.approx([1e-3, 0.75e-3, 0.5e-3, 0.25e-3])  # the lr of updates 0..3: the last one is still > 0
