@@ -9,6 +9,7 @@ sensors §4, tasks §5, worlds §2; the departures below are §6.
     obs, info = env.reset(seed=0)
     obs, reward, terminated, truncated, info = env.step(env.action_space.sample())
     info["cost"]                            # 0.0 or 1.0, plus the task's cost_* components
+    vec = Lockstep([partial(make, "car-run")] * 8, workers=2)   # 8 envs in lockstep, in 2 processes
 
 Deliberate differences from [O]:
 - Car actions are CLIPPED to [-1, 1], like the Ball's. [O] does not clip them (§3.2), so a policy
@@ -28,7 +29,12 @@ Deliberate differences from [O]:
   goal zone, boundary lines) exist only when rendering.
 """
 import math
+import multiprocessing
+import signal
+import sys
+import traceback
 from functools import partial
+from pathlib import Path
 
 import gymnasium as gym
 import numpy as np
@@ -454,3 +460,131 @@ for _name in ENV_NAMES:  # gymnasium ids such as gspd/BallRun-v0
     _id = "gspd/" + "".join(w.title() for w in _name.split("-")) + "-v0"
     if _id not in gym.registry:
         gym.register(_id, entry_point=partial(make, _name))
+
+
+# ---------------------------------------------------------------------------------------------- lockstep
+
+def _reset(envs, seeds):
+    return (np.stack([env.reset(seed=s)[0] for env, s in zip(envs, seeds)]),)
+
+
+def _step(envs, actions):
+    obs, reward, terminated, truncated, info = zip(*(env.step(a) for env, a in zip(envs, actions)))
+    return (np.stack(obs), np.array(reward), np.array(terminated), np.array(truncated),
+            np.array([i["cost"] for i in info]))
+
+
+_CALLS = {"reset": _reset, "step": _step}
+
+
+class WorkerError(RuntimeError):
+    """An env of a `Lockstep` worker raised, or the worker process died."""
+
+
+class Lockstep:
+    """Envs that reset and step together, in this process (workers=0) or in worker processes.
+
+    Each worker holds a contiguous block of the envs, so a step costs one message each way per worker,
+    where gymnasium's AsyncVectorEnv sends one per env, from a process per env (README: Speed). `reset`
+    and `step` take a seed or an action for each of the first n envs and return their stacked results,
+    so a narrower batch leaves the other envs idle. The envs are the same in either mode, and
+    `reset(seed)` alone fixes an episode: the results are bit-identical too.
+    """
+
+    def __init__(self, make_env: list, workers: int = 0):
+        self.num_envs, self.envs, self.workers = len(make_env), [], []  # envs: the in-process ones
+        if not workers:
+            self.envs = [f() for f in make_env]
+            self.observation_space, self.action_space = self.envs[0].observation_space, self.envs[0].action_space
+            return
+        # fork starts a worker in a fraction of a second; spawn re-imports the main module, torch and all
+        # (over a second), but is the safe choice off Linux
+        ctx = multiprocessing.get_context("fork" if sys.platform == "linux" else "spawn")
+        for block in np.array_split(np.arange(self.num_envs), min(workers, self.num_envs)):
+            conn, child = ctx.Pipe()
+            proc = ctx.Process(target=_work, args=(child, make_env[block[0]:block[-1] + 1]), daemon=True)
+            proc.start()
+            child.close()  # the worker's end: ours closed, its death reads as EOF here, not a hang
+            self.workers.append((proc, conn, int(block[0]), int(block[-1]) + 1))
+        try:
+            spaces = [self._receive(w) for w in self.workers]  # every worker's envs are built, or one failed
+        except WorkerError:
+            self.close()
+            raise
+        self.observation_space, self.action_space = spaces[0]
+
+    def reset(self, seeds) -> np.ndarray:
+        """Observations of the first len(seeds) envs after reset(seed=...)."""
+        return self._call("reset", seeds)[0]
+
+    def step(self, actions):
+        """obs, reward, terminated, truncated and cost of the first len(actions) envs, each stacked."""
+        return self._call("step", actions)
+
+    def _call(self, cmd, args):
+        n = len(args)
+        if not self.workers:
+            return _CALLS[cmd](self.envs[:n], args)
+        busy = [w for w in self.workers if w[2] < n]
+        for _, conn, lo, hi in busy:  # all workers step at once; this process waits
+            try:
+                conn.send((cmd, args[lo:hi]))
+            except OSError:  # the worker has died: _receive says how
+                pass
+        parts = [self._receive(w) for w in busy]
+        return tuple(np.concatenate(field) for field in zip(*parts))
+
+    def _receive(self, worker):
+        proc, conn, lo, hi = worker
+        try:
+            status, value = conn.recv()
+        except EOFError:
+            proc.join(1)
+            raise WorkerError(f"the worker process of envs {lo}-{hi - 1} died (exit code {proc.exitcode})") from None
+        if status == "error":
+            raise WorkerError(f"an env in the worker process of envs {lo}-{hi - 1} failed: {value}")
+        return value
+
+    def close(self):
+        """Close the envs and end the workers: asked first, terminated if they do not end within 5 s."""
+        for env in self.envs:
+            env.close()
+        for proc, conn, *_ in self.workers:
+            try:
+                conn.send(("close", None))
+            except OSError:  # it has died already
+                pass
+        for proc, conn, *_ in self.workers:
+            proc.join(5)
+            if proc.is_alive():
+                proc.terminate()
+                proc.join()
+            conn.close()
+        self.envs, self.workers = [], []
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+
+
+def _work(conn, make_env):
+    """A Lockstep worker: build its envs, report their spaces, then answer reset and step until close."""
+    # A terminal's Ctrl-C reaches every process of the group: the main process ends the batch and
+    # closes us, so we must go on stepping until then.
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    envs = []
+    try:
+        envs = [f() for f in make_env]
+        conn.send(("ok", (envs[0].observation_space, envs[0].action_space)))
+        while (msg := conn.recv())[0] != "close":
+            conn.send(("ok", _CALLS[msg[0]](envs, msg[1])))
+    except EOFError:  # the main process is gone
+        pass
+    except Exception as e:  # reported as one line; the main process raises it as a WorkerError
+        where = traceback.extract_tb(e.__traceback__)[-1]
+        conn.send(("error", f"{type(e).__name__}: {e} ({Path(where.filename).name}:{where.lineno}, in {where.name})"))
+    finally:
+        for env in envs:
+            env.close()

@@ -3,10 +3,11 @@
     python gspd.py table --envs ball-run,ball-circle --seeds 0,1,2      (make table: all six tasks)
     python gspd.py sweep --env ball-run --Ns 0,1,2,5,10,50,T --seeds 0,1,2
 
-Each run is one `gspd.launch` in a worker process with one torch thread; a finished run (its
-summary.json exists) is read back, an interrupted one resumes from its checkpoint. `--ray auto` (or
-an address) sends the runs to a Ray cluster instead of the local process pool; on several machines
-`--out` must then be a shared filesystem, since every worker writes its run folder there.
+Each run is one `gspd.launch` in a worker process with one torch thread, its envs stepped in that
+process; a finished run (its summary.json exists) is read back, an interrupted one resumes from its
+checkpoint. `--ray auto` (or an address) sends the runs to a Ray cluster instead of the local process
+pool; on several machines `--out` must then be a shared filesystem, since every worker writes its run
+folder there.
 """
 from __future__ import annotations
 
@@ -36,8 +37,10 @@ def settings(N: int, horizon: int) -> dict[str, dict]:
 def run_one(cfg_fields: dict) -> dict:
     """Worker: run (or resume, or read back) one gspd run; return its summary plus where it lives."""
     cfg = gspd.Config(**cfg_fields)
+    if cfg.vector == "auto":  # every core has a run of the grid already: worker processes would only compete
+        cfg = replace(cfg, vector="sync")
     run_dir = Path(cfg.out) / cfg.name
-    if run_dir.exists() and replace(gspd.load_config(run_dir), live=cfg.live) != cfg:  # the view is not the run
+    if run_dir.exists() and replace(gspd.load_config(run_dir), live=cfg.live, vector=cfg.vector) != cfg:  # how a run is shown or stepped is not the run
         raise ValueError(f"{run_dir} holds a run of another configuration; pick another --out")
     if (run_dir / "summary.json").is_file():
         summary = json.loads((run_dir / "summary.json").read_text())
@@ -122,7 +125,7 @@ def group_runs(run_dirs: list[Path]) -> list[tuple[str, list[tuple[gspd.Config, 
     groups: dict[tuple, list] = {}
     for d in dict.fromkeys(run_dirs):
         cfg = gspd.load_config(d)
-        key = tuple(sorted((k, str(v)) for k, v in asdict(cfg).items() if k not in ("seed", "out", "live")))
+        key = tuple(sorted((k, str(v)) for k, v in asdict(cfg).items() if k not in ("seed", "out", "live", "vector")))
         groups.setdefault(key, []).append((cfg, gspd.read_csv(d / "progress.csv"), d))
     varying = {k for k, *_ in set().union(*groups) if len({dict(key)[k] for key in groups}) > 1}
     labelled = []

@@ -29,6 +29,7 @@ import sys
 import time
 from collections import deque
 from dataclasses import asdict, dataclass, field, fields
+from functools import partial
 from pathlib import Path
 
 import click
@@ -40,6 +41,8 @@ from agents import PPO, TD3, PPOConfig, TD3Config
 
 ALGOS = ("ppo", "td3")
 DUALS = ("sgd", "pid")
+VECTORS = ("sync", "async", "auto")
+ASYNC_WINS = ("car-run", "car-circle", "car-reach")  # where --vector async beats sync (make bench-train)
 
 
 @dataclass(frozen=True)
@@ -54,6 +57,7 @@ class Config:
     # env
     horizon: int = field(default=200, metadata={"help": "Episode length T in steps (the paper: 200)."})
     num_envs: int = field(default=8, metadata={"help": "Episodes rolled out side by side (batched inference)."})
+    vector: str = field(default="auto", metadata={"help": "Where the envs step: sync in this process; async in worker processes, one per core, while this one waits; auto is async on the Car tasks, whose physics is the bottleneck, sync on the Ball tasks, where messages would cost more than they save (README: Speed), and sync in the runs of a grid, which gives every core a run already. Rows are bit-identical either way."})
     # gspd
     N: int = field(default=5, metadata={"help": "Window of the generalized constraint, eq. (5): g_t is the product of the last N+1 safety indicators. 0 = CSRL (cumulative), T = PSRL (whole episode, N = horizon-1)."})
     unconstrained: bool = field(default=False, metadata={"help": "Keep lam at 0 and make no dual steps: plain RL, the paper's upper bound on return."})
@@ -77,6 +81,7 @@ class Config:
         need(self.env in envs.ENV_NAMES, f"env must be one of {', '.join(envs.ENV_NAMES)}; got {self.env!r}")
         need(self.algo in (None, *ALGOS), f"algo must be one of {', '.join(ALGOS)}; got {self.algo!r}")
         need(self.dual in DUALS, f"dual must be one of {', '.join(DUALS)}; got {self.dual!r}")
+        need(self.vector in VECTORS, f"vector must be one of {', '.join(VECTORS)}; got {self.vector!r}")
         for name in ("episodes", "horizon", "window", "num_envs"):
             need(getattr(self, name) >= 1, f"{name} must be >= 1; got {getattr(self, name)}")
         need(0 <= self.N < self.horizon, f"N must be in 0..{self.horizon - 1} (horizon-1, or the letter T); got {self.N}")
@@ -277,14 +282,24 @@ def make_agent(cfg: Config, obs_dim: int, act_dim: int):
     return (PPO if cfg.algo == "ppo" else TD3)(obs_dim, act_dim, cfg.num_envs, cfg.agent_config(), seed=cfg.seed)
 
 
-def rollout(vec, agent, seeds: list[int], deterministic: bool, N: int, learn=None, guard=None, on_step=None):
-    """Run one lockstep batch of episodes; return per-episode (return, cost, S, sum_t g_t) and the stats
-    of the agent's updates. With `learn = lam`, transitions go to the agent (reward and g apart), it
-    updates when ready, and `guard` (a DivergenceGuard) checks every action, every update and, at the
-    end, the parameters. `on_step(t, r, c)` is called after every step t = 1..T (eval --gif films there).
+def make_envs(cfg: Config, n: int, render: int = 0) -> envs.Lockstep:
+    """n envs of the run's task, in worker processes or not as --vector says; the first `render` of them
+    render, and then all stay in this process, where eval --gif films them."""
+    use_workers = cfg.vector == "async" or (cfg.vector == "auto" and cfg.env in ASYNC_WINS)
+    workers = min(n, max(2, os.cpu_count() or 1)) if use_workers and not render else 0
+    return envs.Lockstep([partial(envs.make, cfg.env, horizon=cfg.horizon, render_mode="rgb_array" if i < render else None)
+                          for i in range(n)], workers)
+
+
+def rollout(vec: envs.Lockstep, agent, seeds: list[int], deterministic: bool, N: int, learn=None, guard=None, on_step=None):
+    """Run one lockstep batch of episodes, one per seed on the first len(seeds) envs of `vec`; return
+    per-episode (return, cost, S, sum_t g_t) and the stats of the agent's updates. With `learn = lam`,
+    transitions go to the agent (reward and g apart), it updates when ready, and `guard` (a
+    DivergenceGuard) checks every action, every update and, at the end, the parameters. `on_step(t, r, c)`
+    is called after every step t = 1..T (eval --gif films there).
     """
-    obs = np.stack([env.reset(seed=s)[0] for env, s in zip(vec, seeds)])
-    n = len(vec)
+    obs = vec.reset(seeds)
+    n = len(seeds)
     ret, cost, g_sum, safe_run = np.zeros(n), np.zeros(n), np.zeros(n), np.zeros(n, dtype=np.int64)
     S, updates, t = np.ones(n, dtype=bool), [], 0
     while True:
@@ -292,12 +307,7 @@ def rollout(vec, agent, seeds: list[int], deterministic: bool, N: int, learn=Non
         t += 1
         if learn is not None:
             guard.check_action(action, t)
-        steps = [env.step(a) for env, a in zip(vec, action)]
-        next_obs = np.stack([st[0] for st in steps])
-        r = np.array([st[1] for st in steps])
-        c = np.array([st[4]["cost"] for st in steps])
-        terminated = np.array([st[2] for st in steps])
-        truncated = np.array([st[3] for st in steps])
+        next_obs, r, terminated, truncated, c = vec.step(action)
         s = c == 0                                        # s_t = 1(cost_t == 0)
         safe_run, g = window_step(safe_run, s, N)         # g_t, eq. (5)
         S &= s                                            # S = prod_t s_t (line 9)
@@ -330,8 +340,8 @@ def train(cfg: Config, run_dir: Path | None = None, resume: bool = False, on_bat
     """
     # seed: networks and exploration from the agent's own generators, starts from episode_seed
     torch.set_num_threads(1)
-    vec = [envs.make(cfg.env, horizon=cfg.horizon) for _ in range(cfg.num_envs)]
-    agent = make_agent(cfg, vec[0].observation_space.shape[0], vec[0].action_space.shape[0])
+    vec = make_envs(cfg, cfg.num_envs)  # closed at the end, also on an exception: no worker outlives the run
+    agent = make_agent(cfg, vec.observation_space.shape[0], vec.action_space.shape[0])
     dual, rows, update_rows = Dual(cfg), [], []
     if resume:  # back to the checkpoint: rows written after it are dropped and made again
         ckpt = torch.load(run_dir / "checkpoint.pt", weights_only=False)
@@ -359,10 +369,12 @@ def train(cfg: Config, run_dir: Path | None = None, resume: bool = False, on_bat
             lam_k = dual.lam
             learn = lam_k if n == cfg.num_envs else None  # a narrower batch is not learned from (see above)
             try:
-                ret, cost, S, g_sum, updates = rollout(vec[:n], agent, seeds, False, cfg.N, learn, guard)
+                ret, cost, S, g_sum, updates = rollout(vec, agent, seeds, False, cfg.N, learn, guard)
             except Diverged as e:
                 raise Diverged(f"Training diverged in episodes {k + 1}-{k + n}: {e}. "
                                f"Most likely at fault: {suspects(cfg, lam_k)}.") from None
+            except envs.WorkerError as e:
+                raise envs.WorkerError(f"In episodes {k + 1}-{k + n}, {e}") from None
             for i in range(n):
                 row = dict(episode=k + i + 1, steps=steps + (i + 1) * cfg.horizon, **{"return": float(ret[i])},
                            cost=float(cost[i]), safe=int(S[i]), g_sum=float(g_sum[i]), lam=lam_k)
@@ -387,8 +399,7 @@ def train(cfg: Config, run_dir: Path | None = None, resume: bool = False, on_bat
             save_checkpoint(run_dir, agent, dual, len(rows))
     finally:
         signal.signal(signal.SIGINT, old_handler)
-        for env in vec:
-            env.close()
+        vec.close()
         for log in logs or ():
             log.close()
     return rows
@@ -454,19 +465,16 @@ def evaluate(cfg: Config, run_dir: Path, episodes: int, film: Film | None = None
     shows exactly the episodes evaluated.
     """
     torch.set_num_threads(1)
-    vec = [envs.make(cfg.env, horizon=cfg.horizon, render_mode="rgb_array" if film and i < film.episodes else None)
-           for i in range(min(cfg.num_envs, episodes))]
-    agent = make_agent(cfg, vec[0].observation_space.shape[0], vec[0].action_space.shape[0])
-    ckpt = torch.load(run_dir / "checkpoint.pt", weights_only=False)
-    agent.load_state_dict(ckpt["agent"])
     rets, costs, safes = [], [], []
-    for k in range(0, episodes, cfg.num_envs):
-        n = min(cfg.num_envs, episodes - k)  # the last batch runs only the episodes left
-        ret, cost, S, _, _ = rollout(vec[:n], agent, [episode_seed(cfg.seed, 1, k + i) for i in range(n)], True, cfg.N,
-                                     on_step=film.batch(vec[:n], k, ckpt["lam"]) if film else None)
-        rets += list(ret); costs += list(cost); safes += list(S)
-    for env in vec:
-        env.close()
+    with make_envs(cfg, min(cfg.num_envs, episodes), render=film.episodes if film else 0) as vec:
+        agent = make_agent(cfg, vec.observation_space.shape[0], vec.action_space.shape[0])
+        ckpt = torch.load(run_dir / "checkpoint.pt", weights_only=False)
+        agent.load_state_dict(ckpt["agent"])
+        for k in range(0, episodes, cfg.num_envs):
+            n = min(cfg.num_envs, episodes - k)  # the last batch runs only the episodes left
+            ret, cost, S, _, _ = rollout(vec, agent, [episode_seed(cfg.seed, 1, k + i) for i in range(n)], True, cfg.N,
+                                         on_step=film.batch(vec.envs[:n], k, ckpt["lam"]) if film else None)
+            rets += list(ret); costs += list(cost); safes += list(S)
     k_safe = int(np.sum(safes))
     return {"episodes": episodes, "return_mean": float(np.mean(rets)), "cost_mean": float(np.mean(costs)),
             "safe_rate": k_safe / episodes, "safe_rate_lower95": clopper_pearson_lower(k_safe, episodes),
@@ -617,7 +625,8 @@ class NType(click.ParamType):
 
 def config_options(func):
     """One Click option per Config field, so every default and help text exists once."""
-    special = {"env": click.Choice(envs.ENV_NAMES), "algo": click.Choice(ALGOS), "dual": click.Choice(DUALS), "N": NType()}
+    special = {"env": click.Choice(envs.ENV_NAMES), "algo": click.Choice(ALGOS), "dual": click.Choice(DUALS),
+               "vector": click.Choice(VECTORS), "N": NType()}
     for f in reversed(fields(Config)):
         flag = "--" + f.name.replace("_", "-")
         if f.type.startswith("tuple"):
@@ -677,6 +686,8 @@ def cli(ctx, resume, **options):
             where = (f"No checkpoint was saved before this (the first comes at episode {CHECKPOINT_EVERY}): remove "
                      f"{run_dir}, or pick another --out, to start again with other settings.")
         raise click.ClickException(f"{e}\n{where}")
+    except envs.WorkerError as e:  # exit code 1, one message, and no worker left waiting
+        raise click.ClickException(f"{e}\nThe rows of the batches before, and the last checkpoint if any, are saved in {run_dir}.")
     if summary is None:
         click.echo(f"Stopped; progress and checkpoint are saved.\nResume with: python gspd.py --resume {run_dir}")
         return
@@ -717,7 +728,10 @@ def eval_cmd(run_dir, episodes, gif, gif_episodes):
             raise click.BadParameter(f"must be in 1..{episodes} (--episodes); got {gif_episodes}", param_hint="--gif-episodes")
     cfg = load_config(run_dir)
     film = Film(cfg, gif_episodes) if gif else None
-    res = evaluate(cfg, run_dir, episodes, film)
+    try:
+        res = evaluate(cfg, run_dir, episodes, film)
+    except envs.WorkerError as e:
+        raise click.ClickException(str(e))
     (run_dir / "eval.json").write_text(json.dumps(res, indent=2))
     verdict = ("meets, with 95% confidence," if res["safe_rate_lower95"] >= res["target"] else
                "falls short of" if res["safe_rate"] < res["target"] else "does not demonstrate")
