@@ -538,7 +538,7 @@ class Lockstep:
         proc, conn, lo, hi = worker
         try:
             status, value = conn.recv()
-        except EOFError:
+        except (EOFError, ConnectionError):  # the pipe's far end closed or reset
             proc.join(1)
             raise WorkerError(f"the worker process of envs {lo}-{hi - 1} died (exit code {proc.exitcode})") from None
         if status == "error":
@@ -580,7 +580,7 @@ def _work(conn, make_env):
         conn.send(("ok", (envs[0].observation_space, envs[0].action_space)))
         while (msg := conn.recv())[0] != "close":
             conn.send(("ok", _CALLS[msg[0]](envs, msg[1])))
-    except EOFError:  # the main process is gone
+    except (EOFError, ConnectionError):  # the main process is gone
         pass
     except Exception as e:  # reported as one line; the main process raises it as a WorkerError
         where = traceback.extract_tb(e.__traceback__)[-1]

@@ -1,6 +1,10 @@
 """envs.py against docs/envs.md (cited as §n), including the original's measured behaviour (§8)."""
 import math
+import multiprocessing
+import os
+import signal
 import warnings
+from functools import partial
 
 import gymnasium as gym
 import numpy as np
@@ -340,3 +344,34 @@ def test_an_episode_is_a_function_of_its_seed_alone(get, name):
         check_env(env)
     for (seed, n), episode in reversed(episodes.items()):  # the same seeds after other episodes
         assert _equal(rollout(env, actions[seed][:n], seed=seed), episode), (seed, n)
+
+
+# --- Lockstep: the envs of a run, in this process or in worker processes --------------------
+
+def test_lockstep_workers_step_the_first_n_envs_as_in_process_envs_do():
+    make_env = [partial(envs.make, "car-circle", horizon=5)] * 3
+    actions = np.random.default_rng(0).uniform(-1, 1, (5, 3, 2)).astype(np.float32)
+    results = []
+    for workers in (0, 2):
+        with envs.Lockstep(make_env, workers) as vec:
+            assert len(vec.workers) == workers and vec.observation_space.shape == (8,)
+            out = [vec.reset([4, 5])] + [vec.step(a[:2]) for a in actions]  # env 2 stays idle
+            assert out[1][0].shape == (2, 8) and out[-1][3].all()  # obs of 2 envs; truncated at the horizon
+            results.append(out)
+    assert all(_equal(a, b) for a, b in zip(*results))
+    assert multiprocessing.active_children() == []
+
+
+def test_a_dead_worker_or_a_failing_env_raises_a_worker_error_not_a_hang():
+    make_env = [partial(envs.make, "ball-run", horizon=5)] * 2
+    with envs.Lockstep(make_env, workers=2) as vec:
+        vec.reset([0, 1])
+        with pytest.raises(envs.WorkerError, match=r"worker process of envs 1-1 failed: ValueError: action must be finite"):
+            vec.step(np.array([[0.0, 0.0], [np.nan, 0.0]], np.float32))
+    with envs.Lockstep(make_env, workers=2) as vec:
+        os.kill(vec.workers[0][0].pid, signal.SIGKILL)
+        with pytest.raises(envs.WorkerError, match=r"worker process of envs 0-0 died \(exit code -9\)"):
+            vec.reset([0, 1])
+    with pytest.raises(envs.WorkerError, match="ValueError: unknown env 'ball-fly'"):  # while building its envs
+        envs.Lockstep([partial(envs.make, "ball-run"), partial(envs.make, "ball-fly")], workers=2)
+    assert multiprocessing.active_children() == []

@@ -1,5 +1,6 @@
 """The Table 1 grid on a tiny budget: local process pool, read-back on re-run, and Ray."""
 import importlib.util
+import json
 
 import pytest
 from click.testing import CliRunner
@@ -29,6 +30,8 @@ def test_table_runs_the_four_settings_writes_table_and_curves_and_reads_back(gri
     assert (tmp_path / "results" / "ball-run.png").stat().st_size > 0
     names = sorted(p.name for p in (tmp_path / "runs").iterdir())
     assert names == ["ball-run-N0-ppo-s0", "ball-run-N19-ppo-s0", "ball-run-N3-ppo-s0", "ball-run-unconstrained-ppo-s0"]
+    # --vector auto: in a grid, where every core has a run, a run steps its envs in its own process
+    assert {json.loads((tmp_path / "runs" / n / "config.json").read_text())["vector"] for n in names} == {"sync"}
     stamps = {n: (tmp_path / "runs" / n / "progress.csv").stat().st_mtime_ns for n in names}
     assert grid(tmp_path, workers=1, ray_address=None) == text  # finished runs are read back, not re-run
     assert stamps == {n: (tmp_path / "runs" / n / "progress.csv").stat().st_mtime_ns for n in names}

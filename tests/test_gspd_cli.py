@@ -1,6 +1,7 @@
 """gspd.py end to end on tiny budgets: the CLI, its errors, its files, resume, eval, divergence and the dual variable."""
 import csv
 import json
+import multiprocessing
 import os
 import signal
 
@@ -74,6 +75,7 @@ def test_a_new_run_never_overwrites_an_old_one(tmp_path):
     (["--agent-opt", "bogus=1"], "valid:"),
     (["--dual", "adam"], "'sgd', 'pid'"),
     (["--pid-avg", "1"], "[0, 1)"),
+    (["--vector", "threads"], "'sync', 'async', 'auto'"),
 ])
 def test_bad_input_exits_2_names_the_range_and_writes_nothing(tmp_path, args, expected):
     res = run(args, tmp_path / "out")
@@ -96,8 +98,9 @@ def test_resume_and_eval_of_what_is_not_a_run(tmp_path):
     ([*TINY, "--episodes", "12", "--dual", "sgd"], 4),
     # horizon 40 (resumed envs are fresh, the others have run episodes before), 3 batches before the cut and
     # 3 + a narrower last one after it; 2 epochs per update keep it quick
-    ([*TINY, "--horizon", "40", "--episodes", "13", "--agent-opt", "update_epochs=2"], 6)],
-    ids=["ppo", "td3", "ppo-sgd", "ppo-horizon-40"])
+    ([*TINY, "--horizon", "40", "--episodes", "13", "--agent-opt", "update_epochs=2"], 6),
+    ([*TINY, "--episodes", "12", "--vector", "async"], 4)],
+    ids=["ppo", "td3", "ppo-sgd", "ppo-horizon-40", "ppo-async"])
 def test_sigint_then_resume_equals_an_uninterrupted_run(tmp_path, monkeypatch, args, cut):
     args = ["--env", "ball-run", *args]
     assert run(args, tmp_path / "straight").exit_code == 0
@@ -106,11 +109,13 @@ def test_sigint_then_resume_equals_an_uninterrupted_run(tmp_path, monkeypatch, a
 
     def interrupt(self, rows):
         report(self, rows)
-        if len(rows) == cut:
-            os.kill(os.getpid(), signal.SIGINT)  # a real Ctrl-C: the loop ends the batch and saves
+        if len(rows) == cut:  # a real Ctrl-C, which a terminal sends to the env workers too
+            for pid in [os.getpid(), *(p.pid for p in multiprocessing.active_children())]:
+                os.kill(pid, signal.SIGINT)
     monkeypatch.setattr(gspd.Reporter, "__call__", interrupt)
     res = run(args, tmp_path / "cut")
     assert res.exit_code == 0 and "Resume with" in res.output, res.output
+    assert multiprocessing.active_children() == []  # the loop ended the batch, saved and closed its workers
     (run_dir,) = (tmp_path / "cut").iterdir()
     assert len(progress(run_dir)) == cut and not (run_dir / "summary.json").exists()
 
@@ -134,9 +139,9 @@ def test_episodes_runs_exactly_that_many_and_a_narrower_last_batch_is_not_learne
 
     widths, rollout = [], gspd.rollout
 
-    def rollout_counting_envs(vec, *args, **kwargs):
-        widths.append(len(vec))
-        return rollout(vec, *args, **kwargs)
+    def rollout_counting_envs(vec, agent, seeds, *args, **kwargs):
+        widths.append(len(seeds))
+        return rollout(vec, agent, seeds, *args, **kwargs)
     monkeypatch.setattr(gspd, "rollout", rollout_counting_envs)
     assert CliRunner().invoke(gspd.cli, ["eval", str(five), "--episodes", "3"]).exit_code == 0
     assert widths == [2, 1] and json.loads((five / "eval.json").read_text())["episodes"] == 3
@@ -211,3 +216,37 @@ def test_dual_variable_rises_on_unsafe_episodes_and_falls_on_safe_ones():
         lam = second[0]["lam"]
         assert lam == pytest.approx(cfg.lam0 + cfg.lam_lr * (unsafe * (1 - cfg.delta) - (8 - unsafe) * cfg.delta))
         assert direction * (lam - cfg.lam0) > 0, (env, [row["safe"] for row in first])
+
+
+@pytest.mark.parametrize("env, algo", [("car-run", []), ("ball-run", TD3_TINY)], ids=["car-run-ppo", "ball-run-td3"])
+def test_async_envs_give_the_rows_of_sync_ones_bit_for_bit(tmp_path, env, algo):
+    """3 envs in 2 workers (2 + 1), 5 episodes: a full batch, then a narrower one that leaves a worker idle."""
+    args = ["--env", env, *TINY, *algo, "--num-envs", "3", "--episodes", "5"]
+    dirs = {}
+    for vector in ("sync", "async"):
+        assert run([*args, "--vector", vector], tmp_path / vector).exit_code == 0
+        (dirs[vector],) = (tmp_path / vector).iterdir()
+        res = CliRunner().invoke(gspd.cli, ["eval", str(dirs[vector]), "--episodes", "4"])  # eval steps as --vector says, too
+        assert res.exit_code == 0, res.output
+    assert progress(dirs["sync"]) == progress(dirs["async"])
+    for name in ("updates.csv", "eval.json"):
+        assert (dirs["sync"] / name).read_text() == (dirs["async"] / name).read_text()
+    assert len({float(r["return"]) for r in progress(dirs["sync"])}) == 5  # five different episodes
+    assert multiprocessing.active_children() == []
+
+
+def test_an_env_failing_in_a_worker_ends_the_run_with_one_message_and_exit_code_1(tmp_path, monkeypatch):
+    make_agent = gspd.make_agent
+
+    def agent_acting_nan(*args):  # the guard lets the NaN through, so the env itself raises, in its worker
+        agent = make_agent(*args)
+        agent.act = lambda obs, deterministic=False: np.full((len(obs), 2), np.nan, np.float32)
+        return agent
+    monkeypatch.setattr(gspd, "make_agent", agent_acting_nan)
+    monkeypatch.setattr(gspd.DivergenceGuard, "check_action", lambda *args: None)
+    res = run([*TINY, "--vector", "async"], tmp_path)
+    assert res.exit_code == 1 and "Traceback" not in res.output, res.output
+    message = " ".join(res.output.partition("Error: ")[2].split())  # as one line, however the terminal wraps it
+    assert message.startswith("In episodes 1-2, an env in the worker process of envs 0-0 failed: "
+                              "ValueError: action must be finite"), message
+    assert multiprocessing.active_children() == []
