@@ -12,7 +12,8 @@ N = 0 is the cumulative CMDP constraint (CSRL, eq. 4); N = T-1 makes g_{T-1} = S
 P(S = 1) >= 1 - delta.
 
 Episodes run in lockstep batches of --num-envs (every task ends only at its horizon), all with the lam of
-the batch's start; after the batch, one dual step per finished episode, in order. Usage:
+the batch's start; after the batch, one dual step per finished episode, in order. The envs step in this
+process or in worker processes (--vector), with bit-identical results. Usage:
   python gspd.py --env ball-run --N 5            train (live table; Ctrl-C stops cleanly, --resume continues)
   python gspd.py eval runs/ball-run-N5-ppo-s0    evaluate the saved policy, with a Clopper-Pearson bound
       ... --gif ball-run.gif                     and watch its first evaluation episode
@@ -283,10 +284,12 @@ def make_agent(cfg: Config, obs_dim: int, act_dim: int):
 
 
 def make_envs(cfg: Config, n: int, render: int = 0) -> envs.Lockstep:
-    """n envs of the run's task, in worker processes or not as --vector says; the first `render` of them
-    render, and then all stay in this process, where eval --gif films them."""
-    use_workers = cfg.vector == "async" or (cfg.vector == "auto" and cfg.env in ASYNC_WINS)
-    workers = min(n, max(2, os.cpu_count() or 1)) if use_workers and not render else 0
+    """n envs of the run's task, in worker processes (one per core, at least two) or not, as --vector says;
+    auto needs a second core. The first `render` envs render, and then all stay in this process, where
+    eval --gif films them."""
+    cores = os.cpu_count() or 1
+    use_workers = cfg.vector == "async" or (cfg.vector == "auto" and cfg.env in ASYNC_WINS and cores > 1)
+    workers = min(n, max(2, cores)) if use_workers and not render else 0
     return envs.Lockstep([partial(envs.make, cfg.env, horizon=cfg.horizon, render_mode="rgb_array" if i < render else None)
                           for i in range(n)], workers)
 
@@ -460,9 +463,9 @@ def load_config(run_dir: Path) -> Config:
 def evaluate(cfg: Config, run_dir: Path, episodes: int, film: Film | None = None) -> dict:
     """Run the saved policy deterministically on fresh start states; exact bound on P(episode safe).
 
-    With a `film`, the envs of its episodes render too: the visual-only markers leave the physics
-    bit-identical, and filming inside the batch keeps the policy's batched arithmetic, so the film
-    shows exactly the episodes evaluated.
+    With a `film`, the envs of its episodes render too, all in this process: the visual-only markers
+    leave the physics bit-identical, and filming inside the batch keeps the policy's batched arithmetic,
+    so the film shows exactly the episodes evaluated.
     """
     torch.set_num_threads(1)
     rets, costs, safes = [], [], []

@@ -1,39 +1,55 @@
-"""Throughput of the whole GSPD loop beside the raw env speed of the same tasks, in one process.
+"""Throughput of the whole GSPD loop beside the raw env speed of the same tasks, sync and async side by side.
 
     python bench/train.py            (or: make bench-train)
 
 Training steps/s include env stepping, batched inference, the window product, the agent's updates and
-the CSV-free bookkeeping of gspd.train. The raw figure steps the same batch of envs with random actions,
-so the ratio says how much of the loop's time the learning costs. TD3 is timed in its learning phase only
-(after the random warm-up); "td3/4" is TD3 with one gradient step per 4 env steps, as the Table 1 grid
-runs it on car-reach.
+the CSV-free bookkeeping of gspd.train. The raw figures step the same batch of 8 envs with random
+actions, episodes of 200 steps with their resets: in this process (sync), in gspd's worker processes,
+one per core, each holding a block of the envs (async, `envs.Lockstep`), and in gymnasium's
+AsyncVectorEnv, a process per env, with shared memory and autoreset off, as gspd would use it. The last
+column is the gain of --vector async over sync in training, measured back to back, so load from other
+processes hits both alike. TD3 is timed in its learning phase only (after the random warm-up); "td3/4"
+is TD3 with one gradient step per 4 env steps, as the Table 1 grid runs it on car-reach.
 """
+import os
 import sys
 import time
+from dataclasses import replace
+from functools import partial
 from pathlib import Path
 
+import gymnasium as gym
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 import envs  # noqa: E402
 import gspd  # noqa: E402
 
+EPISODES, HORIZON = 2, 200  # per raw figure: 2 x 200 steps of 8 envs
 
-def raw_steps_per_s(name: str, num_envs: int, steps: int = 4000) -> float:
-    vec = [envs.make(name) for _ in range(num_envs)]
+
+def raw_steps_per_s(vec, reset, num_envs: int) -> float:
+    """Steps/s of `vec` (its step takes a batch of actions) under random actions, resets included."""
     rng = np.random.default_rng(0)
-    for i, env in enumerate(vec):
-        env.reset(seed=i)
     start = time.perf_counter()
-    for _ in range(steps // num_envs):
-        for env in vec:
-            _, _, _, truncated, _ = env.step(rng.uniform(-1, 1, 2).astype(np.float32))
-            if truncated:
-                env.reset()
-    rate = steps / (time.perf_counter() - start)
-    for env in vec:
-        env.close()
+    for episode in range(EPISODES):
+        reset(list(range(episode * num_envs, (episode + 1) * num_envs)))
+        for _ in range(HORIZON):
+            vec.step(rng.uniform(-1, 1, (num_envs, 2)).astype(np.float32))
+    rate = EPISODES * HORIZON * num_envs / (time.perf_counter() - start)
+    vec.close()
     return rate
+
+
+def raw_lockstep(cfg: gspd.Config) -> float:
+    vec = gspd.make_envs(cfg, cfg.num_envs)
+    return raw_steps_per_s(vec, vec.reset, cfg.num_envs)
+
+
+def raw_gymnasium(cfg: gspd.Config) -> float:
+    vec = gym.vector.AsyncVectorEnv([partial(envs.make, cfg.env, horizon=cfg.horizon)] * cfg.num_envs,
+                                    shared_memory=True, autoreset_mode=gym.vector.AutoresetMode.DISABLED)
+    return raw_steps_per_s(vec, lambda seeds: vec.reset(seed=seeds), cfg.num_envs)
 
 
 def train_steps_per_s(cfg: gspd.Config, skip_steps: int = 0) -> float:
@@ -43,19 +59,28 @@ def train_steps_per_s(cfg: gspd.Config, skip_steps: int = 0) -> float:
 
 
 def main():
+    warm = ("warmup_steps=1600",)
     cases = [
         ("ball-run", "ppo", gspd.Config(env="ball-run", episodes=80)),
+        ("ball-circle", "ppo", gspd.Config(env="ball-circle", episodes=80)),
+        ("ball-reach", "ppo", gspd.Config(env="ball-reach", algo="ppo", episodes=80)),
         ("car-run", "ppo", gspd.Config(env="car-run", episodes=40)),
-        ("ball-run", "td3", gspd.Config(env="ball-run", algo="td3", episodes=24, agent_opt=("warmup_steps=1600",))),
-        ("car-reach", "td3", gspd.Config(env="car-reach", episodes=24, agent_opt=("warmup_steps=1600",))),
+        ("car-circle", "ppo", gspd.Config(env="car-circle", episodes=40)),
+        ("car-reach", "td3", gspd.Config(env="car-reach", episodes=24, agent_opt=warm)),
         ("car-reach", "td3/4", gspd.Config(env="car-reach", episodes=40,  # the grid's 1 gradient step per 4 env steps
-                                            agent_opt=("warmup_steps=1600", "updates_per_step=0.25"))),
+                                            agent_opt=(*warm, "updates_per_step=0.25"))),
+        ("ball-run", "td3", gspd.Config(env="ball-run", algo="td3", episodes=24, agent_opt=warm)),
     ]
-    print(f"{'task':<10} {'algo':<6} {'raw env steps/s':>16} {'training steps/s':>17} {'ratio':>6}")
+    print(f"steps/s of 8 envs on {os.cpu_count()} cores")
+    print(f"{'task':<12} {'algo':<6} {'raw sync':>9} {'raw gym async':>14} {'raw async':>10} "
+          f"{'train sync':>11} {'train async':>12} {'async/sync':>11}")
     for name, algo, cfg in cases:
-        raw = raw_steps_per_s(name, cfg.num_envs)
-        trained = train_steps_per_s(cfg, skip_steps=1600 if cfg.algo == "td3" else 0)
-        print(f"{name:<10} {algo:<6} {raw:>16.0f} {trained:>17.0f} {trained / raw:>6.2f}", flush=True)
+        sync, asyn = replace(cfg, vector="sync"), replace(cfg, vector="async")
+        raw = raw_lockstep(sync), raw_gymnasium(cfg), raw_lockstep(asyn)
+        skip = 1600 if cfg.algo == "td3" else 0
+        trained = train_steps_per_s(sync, skip), train_steps_per_s(asyn, skip)
+        print(f"{name:<12} {algo:<6} {raw[0]:>9.0f} {raw[1]:>14.0f} {raw[2]:>10.0f} "
+              f"{trained[0]:>11.0f} {trained[1]:>12.0f} {trained[1] / trained[0]:>10.2f}x", flush=True)
 
 
 if __name__ == "__main__":
