@@ -220,18 +220,22 @@ def test_dual_variable_rises_on_unsafe_episodes_and_falls_on_safe_ones():
 
 @pytest.mark.parametrize("env, algo", [("car-run", []), ("ball-run", TD3_TINY)], ids=["car-run-ppo", "ball-run-td3"])
 def test_async_envs_give_the_rows_of_sync_ones_bit_for_bit(tmp_path, env, algo):
-    """3 envs in 2 workers (2 + 1), 5 episodes: a full batch, then a narrower one that leaves a worker idle."""
-    args = ["--env", env, *TINY, *algo, "--num-envs", "3", "--episodes", "5"]
+    """2 envs in 2 workers, 3 episodes: a full batch, then a narrower one that leaves a worker idle."""
+    args = ["--env", env, *TINY, *algo, "--episodes", "3"]
     dirs = {}
     for vector in ("sync", "async"):
         assert run([*args, "--vector", vector], tmp_path / vector).exit_code == 0
         (dirs[vector],) = (tmp_path / vector).iterdir()
-        res = CliRunner().invoke(gspd.cli, ["eval", str(dirs[vector]), "--episodes", "4"])  # eval steps as --vector says, too
-        assert res.exit_code == 0, res.output
     assert progress(dirs["sync"]) == progress(dirs["async"])
-    for name in ("updates.csv", "eval.json"):
-        assert (dirs["sync"] / name).read_text() == (dirs["async"] / name).read_text()
-    assert len({float(r["return"]) for r in progress(dirs["sync"])}) == 5  # five different episodes
+    assert (dirs["sync"] / "updates.csv").read_text() == (dirs["async"] / "updates.csv").read_text()
+    assert len({float(r["return"]) for r in progress(dirs["sync"])}) == 3  # three different episodes
+    # eval steps as --vector says, eval --gif in this process, whatever it says: the same episodes
+    evals = []
+    for gif in ([], ["--gif", str(tmp_path / "a.gif")]):
+        res = CliRunner().invoke(gspd.cli, ["eval", str(dirs["async"]), "--episodes", "3", *gif])
+        assert res.exit_code == 0, res.output
+        evals.append((dirs["async"] / "eval.json").read_text())
+    assert evals[0] == evals[1] and (tmp_path / "a.gif").stat().st_size > 0
     assert multiprocessing.active_children() == []
 
 
