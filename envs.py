@@ -9,7 +9,7 @@ sensors §4, tasks §5, worlds §2; the departures below are §6.
     obs, info = env.reset(seed=0)
     obs, reward, terminated, truncated, info = env.step(env.action_space.sample())
     info["cost"]                            # 0.0 or 1.0, plus the task's cost_* components
-    vec = Lockstep([partial(make, "car-run")] * 8, workers=2)   # 8 envs in lockstep, in 2 processes
+    vec = Lockstep([partial(make, "car-run")] * 8, processes=2)  # 8 envs in lockstep: 4 here, 4 in a worker
 
 Deliberate differences from [O]:
 - Car actions are CLIPPED to [-1, 1], like the Ball's. [O] does not clip them (§3.2), so a policy
@@ -32,6 +32,7 @@ import math
 import multiprocessing
 import signal
 import sys
+import time
 import traceback
 from functools import partial
 from pathlib import Path
@@ -482,36 +483,37 @@ class WorkerError(RuntimeError):
 
 
 class Lockstep:
-    """Envs that reset and step together, in this process (workers=0) or in worker processes.
+    """Envs that reset and step together, in this process alone (processes=1) or with worker processes.
 
-    Each worker holds a contiguous block of the envs, so a step costs one message each way per worker,
-    where gymnasium's AsyncVectorEnv sends one per env, from a process per env (README: Speed). `reset`
-    and `step` take a seed or an action for each of the first n envs and return their stacked results,
-    so a narrower batch leaves the other envs idle. The envs are the same in either mode, and
-    `reset(seed)` alone fixes an episode: the results are bit-identical too.
+    The envs are split in `processes` contiguous blocks: this process steps the first while each worker
+    steps one of the others, so a step costs one message each way per worker, where gymnasium's
+    AsyncVectorEnv has a process and a message per env, and this process never sleeps through the step
+    (README: Speed). `reset` and `step` take a seed or an action for each of the first n envs and return
+    their stacked results, so a narrower batch leaves the other envs idle. The envs are the same either
+    way, and `reset(seed)` alone fixes an episode: the results are bit-identical too.
     """
 
-    def __init__(self, make_env: list, workers: int = 0):
-        self.num_envs, self.envs, self.workers = len(make_env), [], []  # envs: the in-process ones
-        if not workers:
-            self.envs = [f() for f in make_env]
-            self.observation_space, self.action_space = self.envs[0].observation_space, self.envs[0].action_space
-            return
+    def __init__(self, make_env: list, processes: int = 1):
+        blocks = np.array_split(np.arange(len(make_env)), min(processes, len(make_env)))
+        self.num_envs, self.local, self.workers = len(make_env), len(blocks[0]), []
         # fork starts a worker in a fraction of a second; spawn re-imports the main module, torch and all
         # (over a second), but is the safe choice off Linux
         ctx = multiprocessing.get_context("fork" if sys.platform == "linux" else "spawn")
-        for block in np.array_split(np.arange(self.num_envs), min(workers, self.num_envs)):
+        for block in blocks[1:]:
             conn, child = ctx.Pipe()
             proc = ctx.Process(target=_work, args=(child, make_env[block[0]:block[-1] + 1]), daemon=True)
             proc.start()
             child.close()  # the worker's end: ours closed, its death reads as EOF here, not a hang
             self.workers.append((proc, conn, int(block[0]), int(block[-1]) + 1))
+        self.envs = []  # the envs of this process
         try:
-            spaces = [self._receive(w) for w in self.workers]  # every worker's envs are built, or one failed
-        except WorkerError:
+            self.envs = [f() for f in make_env[:self.local]]  # while the workers build theirs
+            for w in self.workers:
+                self._receive(w)
+        except Exception:
             self.close()
             raise
-        self.observation_space, self.action_space = spaces[0]
+        self.observation_space, self.action_space = self.envs[0].observation_space, self.envs[0].action_space
 
     def reset(self, seeds) -> np.ndarray:
         """Observations of the first len(seeds) envs after reset(seed=...)."""
@@ -523,15 +525,13 @@ class Lockstep:
 
     def _call(self, cmd, args):
         n = len(args)
-        if not self.workers:
-            return _CALLS[cmd](self.envs[:n], args)
         busy = [w for w in self.workers if w[2] < n]
-        for _, conn, lo, hi in busy:  # all workers step at once; this process waits
+        for _, conn, lo, hi in busy:  # the workers step their blocks while this process steps its own
             try:
                 conn.send((cmd, args[lo:hi]))
             except OSError:  # the worker has died: _receive says how
                 pass
-        parts = [self._receive(w) for w in busy]
+        parts = [_CALLS[cmd](self.envs, args[:self.local])] + [self._receive(w) for w in busy]
         return tuple(np.concatenate(field) for field in zip(*parts))
 
     def _receive(self, worker):
@@ -570,15 +570,15 @@ class Lockstep:
 
 
 def _work(conn, make_env):
-    """A Lockstep worker: build its envs, report their spaces, then answer reset and step until close."""
+    """A Lockstep worker: build its envs, say so, then answer reset and step until close."""
     # A terminal's Ctrl-C reaches every process of the group: the main process ends the batch and
     # closes us, so we must go on stepping until then.
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     envs = []
     try:
         envs = [f() for f in make_env]
-        conn.send(("ok", (envs[0].observation_space, envs[0].action_space)))
-        while (msg := conn.recv())[0] != "close":
+        conn.send(("ok", None))
+        while (msg := _next(conn))[0] != "close":
             conn.send(("ok", _CALLS[msg[0]](envs, msg[1])))
     except (EOFError, ConnectionError):  # the main process is gone
         pass
@@ -588,3 +588,13 @@ def _work(conn, make_env):
     finally:
         for env in envs:
             env.close()
+
+
+def _next(conn, spin=0.002):
+    """The next message, waited for awake during `spin` seconds first: waking a sleeping process costs
+    about 0.3 ms on a 2-core VM, a sixth of a step of 4 cars, while the main process acts between steps
+    in about 0.1 ms. Through a PPO update, longer, the worker gives up and sleeps."""
+    deadline = time.perf_counter() + spin
+    while not conn.poll() and time.perf_counter() < deadline:
+        pass
+    return conn.recv()

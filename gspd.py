@@ -58,7 +58,7 @@ class Config:
     # env
     horizon: int = field(default=200, metadata={"help": "Episode length T in steps (the paper: 200)."})
     num_envs: int = field(default=8, metadata={"help": "Episodes rolled out side by side (batched inference)."})
-    vector: str = field(default="auto", metadata={"help": "Where the envs step: sync in this process; async in worker processes, one per core, while this one waits; auto is async on the Car tasks, whose physics is the bottleneck, sync on the Ball tasks, where messages would cost more than they save (README: Speed), and sync in the runs of a grid, which gives every core a run already. Rows are bit-identical either way."})
+    vector: str = field(default="auto", metadata={"help": "Where the envs step: sync in this process; async split over one process per core, this one and workers; auto is async on the Car tasks, whose physics is the bottleneck, sync on the Ball tasks, where messages would cost more than they save (README: Speed), and sync in the runs of a grid, which gives every core a run already. Rows are bit-identical either way."})
     # gspd
     N: int = field(default=5, metadata={"help": "Window of the generalized constraint, eq. (5): g_t is the product of the last N+1 safety indicators. 0 = CSRL (cumulative), T = PSRL (whole episode, N = horizon-1)."})
     unconstrained: bool = field(default=False, metadata={"help": "Keep lam at 0 and make no dual steps: plain RL, the paper's upper bound on return."})
@@ -284,14 +284,14 @@ def make_agent(cfg: Config, obs_dim: int, act_dim: int):
 
 
 def make_envs(cfg: Config, n: int, render: int = 0) -> envs.Lockstep:
-    """n envs of the run's task, in worker processes (one per core, at least two) or not, as --vector says;
-    auto needs a second core. The first `render` envs render, and then all stay in this process, where
-    eval --gif films them."""
+    """n envs of the run's task, split over one process per core (at least two) or all in this one, as
+    --vector says; auto needs a second core. The first `render` envs render, and then all stay in this
+    process, where eval --gif films them."""
     cores = os.cpu_count() or 1
-    use_workers = cfg.vector == "async" or (cfg.vector == "auto" and cfg.env in ASYNC_WINS and cores > 1)
-    workers = min(n, max(2, cores)) if use_workers and not render else 0
+    split = cfg.vector == "async" or (cfg.vector == "auto" and cfg.env in ASYNC_WINS and cores > 1)
+    processes = max(2, cores) if split and not render else 1
     return envs.Lockstep([partial(envs.make, cfg.env, horizon=cfg.horizon, render_mode="rgb_array" if i < render else None)
-                          for i in range(n)], workers)
+                          for i in range(n)], processes)
 
 
 def rollout(vec: envs.Lockstep, agent, seeds: list[int], deterministic: bool, N: int, learn=None, guard=None, on_step=None):

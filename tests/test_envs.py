@@ -352,10 +352,10 @@ def test_lockstep_workers_step_the_first_n_envs_as_in_process_envs_do():
     make_env = [partial(envs.make, "car-circle", horizon=5)] * 3
     actions = np.random.default_rng(0).uniform(-1, 1, (5, 3, 2)).astype(np.float32)
     results = []
-    for workers in (0, 2):
-        with envs.Lockstep(make_env, workers) as vec:
-            assert len(vec.workers) == workers and vec.observation_space.shape == (8,)
-            out = [vec.reset([4, 5])] + [vec.step(a[:2]) for a in actions]  # env 2 stays idle
+    for processes in (1, 2):  # all 3 here; or 2 here and 1 in a worker
+        with envs.Lockstep(make_env, processes) as vec:
+            assert len(vec.workers) == processes - 1 and vec.observation_space.shape == (8,)
+            out = [vec.reset([4, 5])] + [vec.step(a[:2]) for a in actions]  # env 2, the worker's, stays idle
             assert out[1][0].shape == (2, 8) and out[-1][3].all()  # obs of 2 envs; truncated at the horizon
             results.append(out)
     assert all(_equal(a, b) for a, b in zip(*results))
@@ -364,14 +364,14 @@ def test_lockstep_workers_step_the_first_n_envs_as_in_process_envs_do():
 
 def test_a_dead_worker_or_a_failing_env_raises_a_worker_error_not_a_hang():
     make_env = [partial(envs.make, "ball-run", horizon=5)] * 2
-    with envs.Lockstep(make_env, workers=2) as vec:
+    with envs.Lockstep(make_env, processes=2) as vec:  # env 1 in the worker
         vec.reset([0, 1])
         with pytest.raises(envs.WorkerError, match=r"worker process of envs 1-1 failed: ValueError: action must be finite"):
             vec.step(np.array([[0.0, 0.0], [np.nan, 0.0]], np.float32))
-    with envs.Lockstep(make_env, workers=2) as vec:
+    with envs.Lockstep(make_env, processes=2) as vec:
         os.kill(vec.workers[0][0].pid, signal.SIGKILL)
-        with pytest.raises(envs.WorkerError, match=r"worker process of envs 0-0 died \(exit code -9\)"):
+        with pytest.raises(envs.WorkerError, match=r"worker process of envs 1-1 died \(exit code -9\)"):
             vec.reset([0, 1])
     with pytest.raises(envs.WorkerError, match="ValueError: unknown env 'ball-fly'"):  # while building its envs
-        envs.Lockstep([partial(envs.make, "ball-run"), partial(envs.make, "ball-fly")], workers=2)
+        envs.Lockstep([partial(envs.make, "ball-run"), partial(envs.make, "ball-fly")], processes=2)
     assert multiprocessing.active_children() == []

@@ -220,7 +220,7 @@ def test_dual_variable_rises_on_unsafe_episodes_and_falls_on_safe_ones():
 
 @pytest.mark.parametrize("env, algo", [("car-run", []), ("ball-run", TD3_TINY)], ids=["car-run-ppo", "ball-run-td3"])
 def test_async_envs_give_the_rows_of_sync_ones_bit_for_bit(tmp_path, env, algo):
-    """2 envs in 2 workers, 3 episodes: a full batch, then a narrower one that leaves a worker idle."""
+    """2 envs, one here and one in a worker, 3 episodes: a full batch, then a narrower one that leaves the worker idle."""
     args = ["--env", env, *TINY, *algo, "--episodes", "3"]
     dirs = {}
     for vector in ("sync", "async"):
@@ -242,15 +242,15 @@ def test_async_envs_give_the_rows_of_sync_ones_bit_for_bit(tmp_path, env, algo):
 def test_an_env_failing_in_a_worker_ends_the_run_with_one_message_and_exit_code_1(tmp_path, monkeypatch):
     make_agent = gspd.make_agent
 
-    def agent_acting_nan(*args):  # the guard lets the NaN through, so the env itself raises, in its worker
+    def agent_acting_nan(*args):  # on env 1, in the worker; the guard lets it through, so the env raises
         agent = make_agent(*args)
-        agent.act = lambda obs, deterministic=False: np.full((len(obs), 2), np.nan, np.float32)
+        agent.act = lambda obs, deterministic=False: np.array([[0, 0], [np.nan, 0]], np.float32)[:len(obs)]
         return agent
     monkeypatch.setattr(gspd, "make_agent", agent_acting_nan)
     monkeypatch.setattr(gspd.DivergenceGuard, "check_action", lambda *args: None)
     res = run([*TINY, "--vector", "async"], tmp_path)
     assert res.exit_code == 1 and "Traceback" not in res.output, res.output
     message = " ".join(res.output.partition("Error: ")[2].split())  # as one line, however the terminal wraps it
-    assert message.startswith("In episodes 1-2, an env in the worker process of envs 0-0 failed: "
+    assert message.startswith("In episodes 1-2, an env in the worker process of envs 1-1 failed: "
                               "ValueError: action must be finite"), message
     assert multiprocessing.active_children() == []
