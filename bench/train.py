@@ -4,8 +4,8 @@
 
 Training steps/s include env stepping, batched inference, the window product, the agent's updates and
 the CSV-free bookkeeping of gspd.train. The raw figures step the same batch of 8 envs with random
-actions, episodes of 200 steps with their resets: in this process (sync), in gspd's worker processes,
-one per core, each holding a block of the envs (async, `envs.Lockstep`), and in gymnasium's
+actions, episodes of 200 steps with their resets: in this process (sync), split in one block per core,
+the first stepped here and the others by gspd's worker processes (async, `envs.Lockstep`), and in gymnasium's
 AsyncVectorEnv, a process per env, with shared memory and autoreset off, as gspd would use it. The last
 column is the gain of --vector async over sync in training, measured back to back, so load from other
 processes hits both alike. TD3 is timed in its learning phase only (after the random warm-up); "td3/4"
