@@ -194,6 +194,7 @@ class PPO:
         self._sampled: np.ndarray | None = None  # the last unclipped sample, for store()
 
     def reward_scale(self) -> float:
+        """σ_G, the running std of r's discounted returns that divides r for its critic (1 without scaling)."""
         return float(np.sqrt(self.ret_rms.var + 1e-8)) if self.cfg.scale_reward else 1.0
 
     def _normalise(self, obs: np.ndarray) -> torch.Tensor:
@@ -232,7 +233,7 @@ class PPO:
         if cfg.scale_reward:  # the running std moves here, once per rollout
             done = buf.terminated | buf.truncated
             self.ret_rms.update(discounted_returns(rewards, done, cfg.gamma).reshape(-1))
-            rewards = rewards / np.float32(np.sqrt(self.ret_rms.var + 1e-8))
+            rewards = rewards / np.float32(self.reward_scale())
         signals = torch.stack([torch.as_tensor(rewards), torch.as_tensor(1 - buf.g) * (1 - cfg.gamma)])
         terminated, truncated = torch.as_tensor(buf.terminated), torch.as_tensor(buf.truncated)
         values = self.critics(self._normalise(buf.obs).flatten(0, 1)).view(signals.shape)
@@ -288,7 +289,7 @@ class PPO:
             var_returns = ret.var().item()
             stats[f"explained_var_{name}"] = float("nan") if var_returns == 0 else \
                 1.0 - (ret - value).var().item() / var_returns
-        stats["reward_scale"] = float(np.sqrt(self.ret_rms.var)) if cfg.scale_reward else 1.0
+        stats["reward_scale"] = self.reward_scale()
         stats.update(g_stats)
 
         # The normaliser moves only now, between rollouts: the next rollout is acted and trained with one set.
