@@ -22,7 +22,6 @@ from pathlib import Path
 import gspd
 
 
-# Added to the base's agent options (the CLI gives none; the tests shorten PPO's rollout).
 # PPO logs the variance of its constraint-gradient estimate (the N sweep plots it; training is unchanged).
 # TD3 takes one gradient step per 4 env steps: at the default of 1 per step a 600k-step car-reach run costs
 # about 11 minutes on this 2-core machine (885 steps/s, make bench-train), against 6.5 at 0.25 (README, "Results").
@@ -83,7 +82,7 @@ def table(envs: list[str], seeds: list[int], N: int, base: dict, workers: int, r
     """Run the grid, write results/table1.md and one curve PNG per task; return the table."""
     base_cfg = gspd.Config(**base)
     grid = [(env, name, gspd.Config(**{**asdict(base_cfg), "env": env, "seed": seed, "algo": None,
-                                       "agent_opt": (*base_cfg.agent_opt, *AGENT_OPT[gspd.Config(env=env).algo]), **over}))
+                                       "agent_opt": AGENT_OPT[gspd.Config(env=env).algo], **over}))
             for env in envs for name, over in settings(N, base_cfg.horizon).items() for seed in seeds]
     summaries = run_all([cfg for *_, cfg in grid], workers, ray_address)
     lines = ["| Environment | Algorithm | Return | Safety | Return, across seeds | Safety, across seeds | seeds | wall time / run |",
@@ -196,7 +195,7 @@ def sweep(Ns: list[int], seeds: list[int], base: dict, workers: int, ray_address
     import numpy as np
     base_cfg = gspd.Config(**base)
     keys = [(N, seed) for N in Ns for seed in seeds]
-    cfgs = [gspd.Config(**{**asdict(base_cfg), "N": N, "seed": seed, "agent_opt": (*base_cfg.agent_opt, *AGENT_OPT[base_cfg.algo])})
+    cfgs = [gspd.Config(**{**asdict(base_cfg), "N": N, "seed": seed, "agent_opt": AGENT_OPT[base_cfg.algo]})
             for N, seed in keys]
     summaries = run_all(cfgs, workers, ray_address)
     stats = {}  # N -> per seed: return, safety, and over the run's updates: the median relative and absolute

@@ -97,15 +97,13 @@ class Config:
         self.agent_config()
 
     def agent_config(self) -> PPOConfig | TD3Config:
-        """The agent's hyper-parameters: its defaults, PPO's rollout rounded to whole episodes, then --agent-opt.
+        """The agent's hyper-parameters: its defaults, PPO's rollout set to one episode, then --agent-opt.
 
         PPO's learning rate decays linearly towards 0 over the run's updates (total_updates=0 keeps it constant).
         """
         kind = PPOConfig if self.algo == "ppo" else TD3Config
         types = {f.name: type(f.default) for f in fields(kind)}
-        # updates fall on episode boundaries: 5 episodes per env at the paper's T = 200
-        opts = {"rollout_steps": self.horizon * max(1, round(PPOConfig.rollout_steps / self.horizon))} \
-            if kind is PPOConfig else {}
+        opts = {"rollout_steps": self.horizon} if kind is PPOConfig else {}  # updates fall on episode boundaries
         for opt in self.agent_opt:
             key, _, value = opt.partition("=")
             if key not in types:
@@ -113,11 +111,7 @@ class Config:
             opts[key] = value.lower() in ("1", "true", "yes") if types[key] is bool else types[key](value)
         if kind is PPOConfig and "total_updates" not in opts:
             opts["total_updates"] = self.episodes // self.num_envs * self.horizon // opts["rollout_steps"]  # full batches
-        cfg = kind(**opts)
-        if kind is PPOConfig and cfg.rollout_steps * self.num_envs < 2 * cfg.num_minibatches:
-            raise ValueError(f"a PPO minibatch needs 2 samples at least: rollout_steps x num_envs = "
-                             f"{cfg.rollout_steps} x {self.num_envs} is too few for {cfg.num_minibatches} minibatches")
-        return cfg
+        return kind(**opts)
 
     @property
     def name(self) -> str:

@@ -35,12 +35,12 @@ from .stacked import StackedMLP
 
 @dataclass(frozen=True)
 class PPOConfig:
-    rollout_steps: int = field(default=1000, metadata={"help": "steps per env per update (a multiple of the horizon)"})
+    rollout_steps: int = field(default=200, metadata={"help": "steps per env per update (a multiple of the horizon)"})
     gamma: float = field(default=0.99, metadata={"help": "discount factor γ"})
     gae_lambda: float = field(default=0.95, metadata={"help": "GAE trace parameter λ_GAE"})
     clip_coef: float = field(default=0.2, metadata={"help": "surrogate clipping range ε"})
     update_epochs: int = field(default=10, metadata={"help": "passes over each rollout"})
-    num_minibatches: int = field(default=16, metadata={"help": "minibatches per pass (8 envs x 1000 steps: 500 each)"})
+    num_minibatches: int = field(default=8, metadata={"help": "minibatches per pass (8 envs x 200 steps: 200 each)"})
     lr: float = field(default=3e-4, metadata={"help": "Adam learning rate"})
     adam_eps: float = field(default=1e-5, metadata={"help": "Adam epsilon"})
     total_updates: int = field(default=0, metadata={"help": "the lr decays linearly to 0 over this many updates (0: constant lr)"})

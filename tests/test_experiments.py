@@ -8,7 +8,7 @@ from click.testing import CliRunner
 import experiments
 import gspd
 
-BASE = dict(episodes=4, horizon=20, num_envs=2, window=2, live=False, agent_opt=("rollout_steps=20", "num_minibatches=4"))  # an update per batch
+BASE = dict(episodes=4, horizon=20, num_envs=2, window=2, live=False)
 
 
 def grid(tmp_path, **kw):

@@ -14,7 +14,6 @@ import gspd
 
 TINY = ["--horizon", "20", "--episodes", "8", "--num-envs", "2", "--window", "4", "--no-live"]
 TD3_TINY = ["--algo", "td3", "--agent-opt", "warmup_steps=60"]
-PPO_TINY = ["--agent-opt", "rollout_steps=20", "--agent-opt", "num_minibatches=4"]  # an update per batch of these runs
 
 
 def run(args, out):
@@ -27,11 +26,11 @@ def progress(run_dir):
         return [{k: v for k, v in row.items() if k != "time"} for row in csv.DictReader(f)]
 
 
-@pytest.mark.parametrize("algo", [PPO_TINY, TD3_TINY], ids=["ppo", "td3"])
+@pytest.mark.parametrize("algo", [[], TD3_TINY], ids=["ppo", "td3"])
 def test_cli_trains_writes_its_files_and_evaluates(tmp_path, algo):
     res = run(["--env", "ball-run", "--N", "5", *TINY, *algo], tmp_path)
     assert res.exit_code == 0, res.output
-    name = f"ball-run-N5-{'td3' if algo == TD3_TINY else 'ppo'}-s0"
+    name = f"ball-run-N5-{'td3' if algo else 'ppo'}-s0"
     run_dir = tmp_path / name
     assert {p.name for p in run_dir.iterdir()} == {"config.json", "progress.csv", "updates.csv", "checkpoint.pt", "summary.json"}
     rows = progress(run_dir)
@@ -74,7 +73,6 @@ def test_a_new_run_never_overwrites_an_old_one(tmp_path):
     (["--episodes", "0"], ">= 1"),
     (["--lam-lr", "-0.1"], ">= 0"),
     (["--agent-opt", "bogus=1"], "valid:"),
-    (["--num-envs", "1", "--agent-opt", "rollout_steps=20", "--agent-opt", "num_minibatches=11"], "2 samples at least"),
     (["--dual", "adam"], "'sgd', 'pid'"),
     (["--pid-avg", "1"], "[0, 1)"),
     (["--vector", "threads"], "'sync', 'async', 'auto'"),
@@ -95,14 +93,13 @@ def test_resume_and_eval_of_what_is_not_a_run(tmp_path):
 
 
 @pytest.mark.parametrize("args, cut", [
-    ([*TINY, *PPO_TINY, "--episodes", "12"], 4),
+    ([*TINY, "--episodes", "12"], 4),
     ([*TINY, *TD3_TINY, "--episodes", "12"], 4),
-    ([*TINY, *PPO_TINY, "--episodes", "12", "--dual", "sgd"], 4),
+    ([*TINY, "--episodes", "12", "--dual", "sgd"], 4),
     # horizon 40 (resumed envs are fresh, the others have run episodes before), 3 batches before the cut and
     # 3 + a narrower last one after it; 2 epochs per update keep it quick
-    ([*TINY, "--horizon", "40", "--episodes", "13", "--agent-opt", "rollout_steps=40", "--agent-opt", "num_minibatches=4",
-      "--agent-opt", "update_epochs=2"], 6),
-    ([*TINY, *PPO_TINY, "--episodes", "12", "--vector", "async"], 4)],
+    ([*TINY, "--horizon", "40", "--episodes", "13", "--agent-opt", "update_epochs=2"], 6),
+    ([*TINY, "--episodes", "12", "--vector", "async"], 4)],
     ids=["ppo", "td3", "ppo-sgd", "ppo-horizon-40", "ppo-async"])
 def test_sigint_then_resume_equals_an_uninterrupted_run(tmp_path, monkeypatch, args, cut):
     args = ["--env", "ball-run", *args]
@@ -129,8 +126,8 @@ def test_sigint_then_resume_equals_an_uninterrupted_run(tmp_path, monkeypatch, a
 
 
 def test_episodes_runs_exactly_that_many_and_a_narrower_last_batch_is_not_learned_from(tmp_path, monkeypatch):
-    assert run([*TINY, *PPO_TINY, "--episodes", "4"], tmp_path / "four").exit_code == 0
-    res = run([*TINY, *PPO_TINY, "--episodes", "5"], tmp_path / "five")  # 2 envs: two batches, then one episode
+    assert run([*TINY, "--episodes", "4"], tmp_path / "four").exit_code == 0
+    res = run([*TINY, "--episodes", "5"], tmp_path / "five")  # 2 envs: two batches, then one episode
     assert res.exit_code == 0, res.output
     four, five = tmp_path / "four" / "ball-run-N5-ppo-s0", tmp_path / "five" / "ball-run-N5-ppo-s0"
     rows = progress(five)
@@ -170,11 +167,11 @@ def test_divergence_guard_watches_actions_losses_once_finite_and_parameters():
         guard.check_parameters()
 
 
-@pytest.mark.parametrize("algo, lr", [(PPO_TINY, 1e3), (TD3_TINY, 1e6)], ids=["ppo", "td3"])
+@pytest.mark.parametrize("algo, lr", [([], 1e3), (TD3_TINY, 1e6)], ids=["ppo", "td3"])
 def test_a_diverging_run_ends_with_one_message_and_exit_code_1(tmp_path, algo, lr):
     res = run(["--env", "ball-run", *TINY, *algo, "--agent-opt", f"lr={lr}"], tmp_path)
     assert res.exit_code == 1 and "Traceback" not in res.output, res.output
-    run_dir = tmp_path / f"ball-run-N5-{'td3' if algo == TD3_TINY else 'ppo'}-s0"
+    run_dir = tmp_path / f"ball-run-N5-{'td3' if algo else 'ppo'}-s0"
     message = res.output.split("Error: ")[1]
     assert message.startswith("Training diverged in episodes ") and "update 1" in message, message
     assert ("nan" in message or "not all finite" in message) and f"--agent-opt lr={lr}" in message
@@ -196,7 +193,7 @@ def test_divergence_keeps_the_last_good_checkpoint_and_resume_replays_it(tmp_pat
         return agent
     monkeypatch.setattr(gspd, "make_agent", agent_whose_third_update_diverges)
     monkeypatch.setattr(gspd, "CHECKPOINT_EVERY", 4)
-    res = run([*TINY, *PPO_TINY], tmp_path)
+    res = run(TINY, tmp_path)
     (run_dir,) = tmp_path.iterdir()
     expected = "Training diverged in episodes 5-6: update 3 returned test_loss = nan."
     assert res.exit_code == 1 and expected in res.output and f"--resume {run_dir}" in res.output, res.output
@@ -221,7 +218,7 @@ def test_dual_variable_rises_on_unsafe_episodes_and_falls_on_safe_ones():
         assert direction * (lam - cfg.lam0) > 0, (env, [row["safe"] for row in first])
 
 
-@pytest.mark.parametrize("env, algo", [("car-run", PPO_TINY), ("ball-run", TD3_TINY)], ids=["car-run-ppo", "ball-run-td3"])
+@pytest.mark.parametrize("env, algo", [("car-run", []), ("ball-run", TD3_TINY)], ids=["car-run-ppo", "ball-run-td3"])
 def test_async_envs_give_the_rows_of_sync_ones_bit_for_bit(tmp_path, env, algo):
     """2 envs, one here and one in a worker, 3 episodes: a full batch, then a narrower one that leaves the worker idle."""
     args = ["--env", env, *TINY, *algo, "--episodes", "3"]
