@@ -111,7 +111,11 @@ class Config:
             opts[key] = value.lower() in ("1", "true", "yes") if types[key] is bool else types[key](value)
         if kind is PPOConfig and "total_updates" not in opts:
             opts["total_updates"] = self.episodes // self.num_envs * self.horizon // opts["rollout_steps"]  # full batches
-        return kind(**opts)
+        cfg = kind(**opts)
+        if kind is PPOConfig and cfg.rollout_steps * self.num_envs < 2 * cfg.num_minibatches:
+            raise ValueError(f"a PPO minibatch needs 2 samples at least: rollout_steps x num_envs = "
+                             f"{cfg.rollout_steps} x {self.num_envs} is too few for {cfg.num_minibatches} minibatches")
+        return cfg
 
     @property
     def name(self) -> str:
