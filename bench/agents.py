@@ -49,18 +49,20 @@ def inference_ms(agent, obs_dim: int, num_envs: int, calls: int = 1000) -> float
     return median_time(lambda: [agent.act(obs, deterministic=True) for _ in range(calls)], 3) / calls * 1e3
 
 
-def ppo_update_ms(obs_dim: int, threads: int = 1, num_minibatches: int = PPOConfig.num_minibatches) -> float:
+def ppo_update_us(obs_dim: int, threads: int = 1, rollout_steps: int = PPOConfig.rollout_steps,
+                  num_minibatches: int = PPOConfig.num_minibatches) -> float:
+    """PPO's update time per sample (µs) for a rollout of 8 envs x rollout_steps."""
     torch.set_num_threads(threads)
-    cfg = PPOConfig(rollout_steps=256, num_minibatches=num_minibatches)
+    cfg = PPOConfig(rollout_steps=rollout_steps, num_minibatches=num_minibatches)
     agent, rng = PPO(obs_dim, ACT_DIM, 8, cfg, seed=0), np.random.default_rng(0)
 
     def one_update():
-        feed(agent, obs_dim, 8, 256, rng)  # refill: 8 envs × 256 steps = 2048 samples (not timed below)
+        feed(agent, obs_dim, 8, rollout_steps, rng)  # refill the rollout (not timed below)
         start = time.perf_counter()
         agent.update(1.0)
         return time.perf_counter() - start
 
-    cost = statistics.median(one_update() for _ in range(3)) * 1e3
+    cost = statistics.median(one_update() for _ in range(3)) / (8 * rollout_steps) * 1e6
     torch.set_num_threads(1)
     return cost
 
@@ -85,10 +87,16 @@ def main() -> None:
             print(f"  {name:<12} obs {obs_dim:>2}              {one:7.3f}          {batch:7.3f}  ({batch / 8:.3f})")
 
     cfg = PPOConfig()
-    print(f"\nPPO update per 2048 samples ({cfg.update_epochs} epochs x {cfg.num_minibatches} minibatches of 256)")
+    print(f"\nPPO update per sample, 8 envs, {cfg.update_epochs} epochs (x: against the default, in this run)")
+    shapes = ((cfg.rollout_steps, cfg.num_minibatches, "default"), (200, 4, ""), (1000, 16, ""), (1000, 32, ""),
+              (256, 32, "CleanRL's 2048 x 32 minibatches of 64"))
     for obs_dim in (7, 57):
-        print(f"  obs {obs_dim:>2}: {ppo_update_ms(obs_dim):6.0f} ms  (2 torch threads: {ppo_update_ms(obs_dim, 2):.0f} ms;"
-              f" CleanRL's 32 minibatches of 64: {ppo_update_ms(obs_dim, num_minibatches=32):.0f} ms)")
+        base = ppo_update_us(obs_dim)
+        print(f"  obs {obs_dim:>2}  (2 torch threads, default: {ppo_update_us(obs_dim, 2) / base:.2f}x)")
+        for steps, minibatches, note in shapes:
+            us = base if note == "default" else ppo_update_us(obs_dim, rollout_steps=steps, num_minibatches=minibatches)
+            print(f"    rollout {steps:>4} x {minibatches:>2} minibatches of {8 * steps // minibatches:>3}:"
+                  f" {us:6.1f} us  {us / base:5.2f}x  {note}")
 
     print("\nTD3 learning phase, 8 envs, act + store + update per env step (1 gradient step each)")
     for obs_dim in (7, 57):
