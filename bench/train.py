@@ -9,7 +9,9 @@ the first stepped here and the others by gspd's worker processes (async, `envs.L
 AsyncVectorEnv, a process per env, with shared memory and autoreset off, as gspd would use it. The last
 column is the gain of --vector async over sync in training, measured back to back, so load from other
 processes hits both alike. TD3 is timed in its learning phase only (after the random warm-up); "td3/4"
-is TD3 with one gradient step per 4 env steps, as the Table 1 grid runs it on car-reach.
+is TD3 with one gradient step per 4 env steps, as the Table 1 grid runs it on car-reach; "ppo1k" is PPO with a
+rollout of 5 episodes per env (`--agent-opt rollout_steps=1000 --agent-opt num_minibatches=16`). The last column
+is the share of the raw speed that training keeps, in this process.
 """
 import os
 import sys
@@ -60,6 +62,7 @@ def train_steps_per_s(cfg: gspd.Config, skip_steps: int = 0) -> float:
 
 def main():
     warm = ("warmup_steps=1600",)
+    rollout_1k = ("rollout_steps=1000", "num_minibatches=16")  # README: what the rollout's shape costs and buys
     cases = [
         ("ball-run", "ppo", gspd.Config(env="ball-run", episodes=80)),
         ("ball-circle", "ppo", gspd.Config(env="ball-circle", episodes=80)),
@@ -70,17 +73,19 @@ def main():
         ("car-reach", "td3/4", gspd.Config(env="car-reach", episodes=40,  # the grid's 1 gradient step per 4 env steps
                                             agent_opt=(*warm, "updates_per_step=0.25"))),
         ("ball-run", "td3", gspd.Config(env="ball-run", algo="td3", episodes=24, agent_opt=warm)),
+        ("ball-run", "ppo1k", gspd.Config(env="ball-run", episodes=80, agent_opt=rollout_1k)),
+        ("car-run", "ppo1k", gspd.Config(env="car-run", episodes=80, agent_opt=rollout_1k)),
     ]
     print(f"steps/s of 8 envs on {os.cpu_count()} cores")
     print(f"{'task':<12} {'algo':<6} {'raw sync':>9} {'raw gym async':>14} {'raw async':>10} "
-          f"{'train sync':>11} {'train async':>12} {'async/sync':>11}")
+          f"{'train sync':>11} {'train async':>12} {'async/sync':>11} {'train/raw sync':>15}")
     for name, algo, cfg in cases:
         sync, asyn = replace(cfg, vector="sync"), replace(cfg, vector="async")
         raw = raw_lockstep(sync), raw_gymnasium(cfg), raw_lockstep(asyn)
         skip = 1600 if cfg.algo == "td3" else 0
         trained = train_steps_per_s(sync, skip), train_steps_per_s(asyn, skip)
         print(f"{name:<12} {algo:<6} {raw[0]:>9.0f} {raw[1]:>14.0f} {raw[2]:>10.0f} "
-              f"{trained[0]:>11.0f} {trained[1]:>12.0f} {trained[1] / trained[0]:>10.2f}x", flush=True)
+              f"{trained[0]:>11.0f} {trained[1]:>12.0f} {trained[1] / trained[0]:>10.2f}x {trained[0] / raw[0]:>15.2f}", flush=True)
 
 
 if __name__ == "__main__":
