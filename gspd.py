@@ -43,7 +43,7 @@ from agents import PPO, TD3, PPOConfig, TD3Config
 ALGOS = ("ppo", "td3")
 DUALS = ("sgd", "pid")
 VECTORS = ("sync", "async", "auto")
-ASYNC_WINS = ("car-run",)  # where --vector async beat sync in training (make bench-train; README: Speed)
+ASYNC_WINS = ("car-run", "car-circle")  # where --vector async beat sync in training, every bench run (README: Speed)
 
 
 @dataclass(frozen=True)
@@ -58,7 +58,7 @@ class Config:
     # env
     horizon: int = field(default=200, metadata={"help": "Episode length T in steps (the paper: 200)."})
     num_envs: int = field(default=8, metadata={"help": "Episodes rolled out side by side (batched inference)."})
-    vector: str = field(default="auto", metadata={"help": "Where the envs step: sync in this process; async split over one process per core, this one and workers; auto is async where make bench-train measured it faster in training (car-run), sync elsewhere, and sync in the runs of a grid, which gives every core a run already (README: Speed). Rows are bit-identical either way."})
+    vector: str = field(default="auto", metadata={"help": "Where the envs step: sync in this process; async split over one process per core, this one and workers; auto is async where make bench-train measured it faster in training (car-run, car-circle), sync elsewhere, and sync in the runs of a grid, which gives every core a run already (README: Speed). Rows are bit-identical either way."})
     # gspd
     N: int = field(default=5, metadata={"help": "Window of the generalized constraint, eq. (5): g_t is the product of the last N+1 safety indicators. 0 = CSRL (cumulative), T = PSRL (whole episode, N = horizon-1)."})
     unconstrained: bool = field(default=False, metadata={"help": "Keep lam at 0 and make no dual steps: plain RL, the paper's upper bound on return."})
