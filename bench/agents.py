@@ -88,13 +88,13 @@ def main() -> None:
 
     cfg = PPOConfig()
     print(f"\nPPO update per sample, 8 envs, {cfg.update_epochs} epochs (x: against the default, in this run)")
-    shapes = ((cfg.rollout_steps, cfg.num_minibatches, "default"), (200, 4, ""), (1000, 16, ""), (1000, 32, ""),
-              (256, 32, "CleanRL's 2048 x 32 minibatches of 64"))
+    shapes = ((200, 4, ""), (1000, 16, ""), (1000, 32, ""), (256, 32, "CleanRL's 2048 x 32 minibatches of 64"))
     for obs_dim in (7, 57):
         base = ppo_update_us(obs_dim)
         print(f"  obs {obs_dim:>2}  (2 torch threads, default: {ppo_update_us(obs_dim, 2) / base:.2f}x)")
-        for steps, minibatches, note in shapes:
-            us = base if note == "default" else ppo_update_us(obs_dim, rollout_steps=steps, num_minibatches=minibatches)
+        rows = [(cfg.rollout_steps, cfg.num_minibatches, "default", base)]
+        rows += [(steps, mb, note, ppo_update_us(obs_dim, rollout_steps=steps, num_minibatches=mb)) for steps, mb, note in shapes]
+        for steps, minibatches, note, us in rows:
             print(f"    rollout {steps:>4} x {minibatches:>2} minibatches of {8 * steps // minibatches:>3}:"
                   f" {us:6.1f} us  {us / base:5.2f}x  {note}")
 

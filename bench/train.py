@@ -6,12 +6,12 @@ Training steps/s include env stepping, batched inference, the window product, th
 the CSV-free bookkeeping of gspd.train. The raw figures step the same batch of 8 envs with random
 actions, episodes of 200 steps with their resets: in this process (sync), split in one block per core,
 the first stepped here and the others by gspd's worker processes (async, `envs.Lockstep`), and in gymnasium's
-AsyncVectorEnv, a process per env, with shared memory and autoreset off, as gspd would use it. The last
-column is the gain of --vector async over sync in training, measured back to back, so load from other
+AsyncVectorEnv, a process per env, with shared memory and autoreset off, as gspd would use it. The
+"async/sync" column is the gain of --vector async over sync in training, measured back to back, so load from other
 processes hits both alike. TD3 is timed in its learning phase only (after the random warm-up); "td3/4"
 is TD3 with one gradient step per 4 env steps, as the Table 1 grid runs it on car-reach; "ppo1k" is PPO with a
 rollout of 5 episodes per env (`--agent-opt rollout_steps=1000 --agent-opt num_minibatches=16`). The last column
-is the share of the raw speed that training keeps, in this process.
+is the share of the raw speed that sync training keeps.
 """
 import os
 import sys
