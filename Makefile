@@ -27,7 +27,7 @@ run: install            ## the paper's main job: ball-run, GSRL-5, 3000 episodes
 	$(PY) gspd.py --env ball-run --N 5
 
 test: $(VENV)/.installed-ray   # with the Ray extra, so the Ray test runs too
-	$(PY) -m pytest -q tests
+	$(PY) -m pytest -q -n 2 --dist loadfile tests   # both cores; a file stays in one worker (the grid tests share a run)
 
 bench: bench-envs bench-agents bench-train
 

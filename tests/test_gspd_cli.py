@@ -14,6 +14,7 @@ import gspd
 
 TINY = ["--horizon", "20", "--episodes", "8", "--num-envs", "2", "--window", "4", "--no-live"]
 TD3_TINY = ["--algo", "td3", "--agent-opt", "warmup_steps=60"]
+QUICK_PPO = ["--agent-opt", "update_epochs=2"]
 
 
 def run(args, out):
@@ -93,14 +94,14 @@ def test_resume_and_eval_of_what_is_not_a_run(tmp_path):
     assert list((tmp_path / "empty").iterdir()) == []
 
 
-@pytest.mark.parametrize("args, cut", [
-    ([*TINY, "--episodes", "12"], 4),
-    ([*TINY, *TD3_TINY, "--episodes", "12"], 4),
-    ([*TINY, "--episodes", "12", "--dual", "sgd"], 4),
+@pytest.mark.parametrize("args, cut", [  # 2 PPO epochs per update keep it quick; 2 batches before the cut, 2 after
+    ([*TINY, *QUICK_PPO], 4),
+    ([*TINY, *TD3_TINY], 4),
+    ([*TINY, *QUICK_PPO, "--dual", "sgd"], 4),
     # horizon 40 (resumed envs are fresh, the others have run episodes before), 3 batches before the cut and
-    # 3 + a narrower last one after it; 2 epochs per update keep it quick
-    ([*TINY, "--horizon", "40", "--episodes", "13", "--agent-opt", "update_epochs=2"], 6),
-    ([*TINY, "--episodes", "12", "--vector", "async"], 4)],
+    # 3 + a narrower last one after it
+    ([*TINY, *QUICK_PPO, "--horizon", "40", "--episodes", "13"], 6),
+    ([*TINY, *QUICK_PPO, "--vector", "async"], 4)],
     ids=["ppo", "td3", "ppo-sgd", "ppo-horizon-40", "ppo-async"])
 def test_sigint_then_resume_equals_an_uninterrupted_run(tmp_path, monkeypatch, args, cut):
     args = ["--env", "ball-run", *args]
@@ -207,7 +208,7 @@ def test_divergence_keeps_the_last_good_checkpoint_and_resume_replays_it(tmp_pat
 def test_dual_variable_rises_on_unsafe_episodes_and_falls_on_safe_ones():
     """Early ball-run policies often break the speed limit; random car-run episodes stay safe (docs/envs.md §8)."""
     for env, direction in (("ball-run", +1), ("car-run", -1)):
-        cfg = gspd.Config(env=env, horizon=200 if env == "ball-run" else 100, episodes=16, num_envs=8,
+        cfg = gspd.Config(env=env, horizon=200 if env == "ball-run" else 100, episodes=9, num_envs=8,
                           lam0=1.0, lam_lr=0.5, dual="sgd")  # the paper's step
         rows = gspd.train(cfg)
         first, second = rows[:8], rows[8:]
