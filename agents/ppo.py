@@ -1,8 +1,9 @@
 """PPO with the clipped surrogate (Schulman et al., 2017), CleanRL's details, Spinning Up's time limits,
 and the reward and the constraint valued by two critics of their own (the PPO-Lagrangian layout).
 
-Policy π_θ(a|s) = N(μ_θ(s), diag σ²) with σ a free parameter (state-independent). One update uses a
-rollout of `rollout_steps` steps from each of `num_envs` envs; s'_t is the TRUE next observation.
+Policy π_θ(a|s) = N(μ_θ(s), diag σ²) with σ a free parameter (state-independent), σ ≈ 0.61 at the start:
+the noise a policy starts with is noise it must shed before it can hold a limit (README: measured). One update
+uses a rollout of `rollout_steps` steps from each of `num_envs` envs; s'_t is the TRUE next observation.
 
     critic signals   r̃_t = r_t / σ_G            σ_G: running std of discounted returns of r
                      h̃_t = (1 − γ)·(1 − g_t)     the windows lost; V_h's network predicts a fraction in [0, 1]
@@ -48,6 +49,7 @@ class PPOConfig:
     ent_coef: float = field(default=0.0, metadata={"help": "entropy bonus coefficient c_e"})
     vf_coef: float = field(default=0.5, metadata={"help": "value-loss coefficient c_v"})
     hidden: int = field(default=64, metadata={"help": "width of the two tanh layers of the actor and each critic"})
+    log_std_init: float = field(default=-0.5, metadata={"help": "initial log σ of the policy (Spinning Up's -0.5: σ ≈ 0.61; CleanRL's 0: σ = 1)"})
     obs_clip: float = field(default=10.0, metadata={"help": "normalised observations clipped to ±obs_clip"})
     scale_reward: bool = field(default=True, metadata={"help": "divide r by a running std of its discounted returns"})
     measure_g_grad: bool = field(default=False, metadata={"help": "report the spread of the ∇V_g estimate (g_grad_*)"})
@@ -130,10 +132,10 @@ def _mlp(n_in: int, hidden: int, n_out: int, out_gain: float) -> nn.Sequential:
 
 
 class Actor(nn.Module):
-    def __init__(self, obs_dim: int, act_dim: int, hidden: int):
+    def __init__(self, obs_dim: int, act_dim: int, hidden: int, log_std_init: float):
         super().__init__()
         self.mean = _mlp(obs_dim, hidden, act_dim, out_gain=0.01)  # small gain: initial actions ≈ 0
-        self.log_std = nn.Parameter(torch.zeros(act_dim))         # σ = 1 at the start, as CleanRL
+        self.log_std = nn.Parameter(torch.full((act_dim,), log_std_init))
 
     def dist(self, obs: torch.Tensor) -> torch.distributions.Normal:
         return torch.distributions.Normal(self.mean(obs), self.log_std.exp(), validate_args=False)
@@ -182,7 +184,7 @@ class PPO:
         self.cfg = cfg
         with torch.random.fork_rng(devices=[]):  # seeded init without touching the global RNG
             torch.manual_seed(seed)
-            self.actor = Actor(obs_dim, act_dim, cfg.hidden)
+            self.actor = Actor(obs_dim, act_dim, cfg.hidden, cfg.log_std_init)
             self.critics = StackedMLP(2, [obs_dim, cfg.hidden, cfg.hidden, 1], nn.Tanh, gains=[np.sqrt(2), np.sqrt(2), 1.0])
         self.optimizer = torch.optim.Adam([*self.actor.parameters(), *self.critics.parameters()],
                                           lr=cfg.lr, eps=cfg.adam_eps, fused=True)
