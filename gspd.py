@@ -108,7 +108,10 @@ class Config:
             key, _, value = opt.partition("=")
             if key not in types:
                 raise ValueError(f"agent-opt {key!r} is not a {kind.__name__} field; valid: {', '.join(types)}")
-            opts[key] = value.lower() in ("1", "true", "yes") if types[key] is bool else types[key](value)
+            try:
+                opts[key] = value.lower() in ("1", "true", "yes") if types[key] is bool else types[key](value)
+            except ValueError:
+                raise ValueError(f"agent-opt {key}={value!r}: {key} takes a {types[key].__name__}") from None
         if kind is PPOConfig and "total_updates" not in opts:
             opts["total_updates"] = self.episodes // self.num_envs * self.horizon // opts["rollout_steps"]  # full batches
         cfg = kind(**opts)
