@@ -11,7 +11,9 @@ AsyncVectorEnv, a process per env, with shared memory and autoreset off, as gspd
 processes hits both alike. TD3 is timed in its learning phase only (after the random warm-up); "td3/4"
 is TD3 with one gradient step per 4 env steps, as the Table 1 grid runs it on car-reach; "ppo1k" is PPO with a
 rollout of 5 episodes per env (`--agent-opt rollout_steps=1000 --agent-opt num_minibatches=16`). The last column
-is the share of the raw speed that sync training keeps.
+is the share of the raw speed that sync training keeps: raw sync and sync training are measured in turn
+`REPEATS` times, each raw figure just before its training, and the column gives the median of the ratios with their
+range, so a burst of load from another process moves one pair, not the figure (the sync columns are medians too).
 """
 import os
 import sys
@@ -27,7 +29,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 import envs  # noqa: E402
 import gspd  # noqa: E402
 
-EPISODES, HORIZON = 2, 200  # per raw figure: 2 x 200 steps of 8 envs
+EPISODES, HORIZON = 6, 200  # per raw figure: 6 x 200 steps of 8 envs
+REPEATS = 3                 # raw sync / sync training pairs per task
 
 
 def raw_steps_per_s(vec, reset, num_envs: int) -> float:
@@ -78,14 +81,17 @@ def main():
     ]
     print(f"steps/s of 8 envs on {os.cpu_count()} cores")
     print(f"{'task':<12} {'algo':<6} {'raw sync':>9} {'raw gym async':>14} {'raw async':>10} "
-          f"{'train sync':>11} {'train async':>12} {'async/sync':>11} {'train/raw sync':>15}")
+          f"{'train sync':>11} {'train async':>12} {'async/sync':>11} {'train/raw sync (range)':>23}")
     for name, algo, cfg in cases:
         sync, asyn = replace(cfg, vector="sync"), replace(cfg, vector="async")
-        raw = raw_lockstep(sync), raw_gymnasium(cfg), raw_lockstep(asyn)
         skip = 1600 if cfg.algo == "td3" else 0
-        trained = train_steps_per_s(sync, skip), train_steps_per_s(asyn, skip)
-        print(f"{name:<12} {algo:<6} {raw[0]:>9.0f} {raw[1]:>14.0f} {raw[2]:>10.0f} "
-              f"{trained[0]:>11.0f} {trained[1]:>12.0f} {trained[1] / trained[0]:>10.2f}x {trained[0] / raw[0]:>15.2f}", flush=True)
+        pairs = np.array([(raw_lockstep(sync), train_steps_per_s(sync, skip)) for _ in range(REPEATS)])
+        raw_sync, train_sync = np.median(pairs, axis=0)
+        raw_gym, raw_async, train_async = raw_gymnasium(cfg), raw_lockstep(asyn), train_steps_per_s(asyn, skip)
+        shares = pairs[:, 1] / pairs[:, 0]
+        print(f"{name:<12} {algo:<6} {raw_sync:>9.0f} {raw_gym:>14.0f} {raw_async:>10.0f} {train_sync:>11.0f} "
+              f"{train_async:>12.0f} {train_async / pairs[-1, 1]:>10.2f}x "
+              f"{np.median(shares):>10.2f} ({shares.min():.2f}-{shares.max():.2f})", flush=True)
 
 
 if __name__ == "__main__":
