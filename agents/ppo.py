@@ -53,6 +53,7 @@ class PPOConfig:
     sigma_end: float = field(default=0.0, metadata={"help": "σ is capped by a ceiling falling log-linearly from exp(log_std_init) to this over total_updates (0: no ceiling)"})
     obs_clip: float = field(default=10.0, metadata={"help": "normalised observations clipped to ±obs_clip"})
     scale_reward: bool = field(default=True, metadata={"help": "divide r by a running std of its discounted returns"})
+    lam_in_reward_units: bool = field(default=True, metadata={"help": "λ weighs g in units of the reward's scale: the policy maximises r + λ·(1 − γ)·σ_G·g"})
     measure_g_grad: bool = field(default=False, metadata={"help": "report the spread of the ∇V_g estimate (g_grad_*)"})
 
     def __post_init__(self):
@@ -115,6 +116,9 @@ class RunningMeanStd:
         self.mean = self.mean + delta * n / total
         self.var = (self.var * self.count + b_var * n + delta**2 * self.count * n / total) / total
         self.count = total
+
+    def std(self) -> float:
+        return float(np.sqrt(self.var + 1e-8))
 
     def state_dict(self) -> dict:  # tensors, so torch.load(weights_only=True) accepts the checkpoint
         return {"mean": torch.tensor(self.mean), "var": torch.tensor(self.var), "count": self.count}
@@ -203,7 +207,7 @@ class PPO:
 
     def reward_scale(self) -> float:
         """σ_G, the running std of r's discounted returns that divides r for its critic (1 without scaling)."""
-        return float(np.sqrt(self.ret_rms.var + 1e-8)) if self.cfg.scale_reward else 1.0
+        return self.ret_rms.std() if self.cfg.scale_reward else 1.0
 
     def _normalise(self, obs: np.ndarray) -> torch.Tensor:
         z = (obs - self.obs_rms.mean) / np.sqrt(self.obs_rms.var + 1e-8)
@@ -258,6 +262,7 @@ class PPO:
 
         obs, actions = self._normalise(buf.obs), torch.as_tensor(buf.actions)
         advantages, returns, values = self.advantages()
+        lam_r = lam * (1 - cfg.gamma) * self.reward_scale() if cfg.lam_in_reward_units else lam  # raw units
         with torch.no_grad():
             old_logp = self.actor.dist(obs).log_prob(actions).sum(-1)
         g_stats = self._g_grad_stats(obs, actions) if cfg.measure_g_grad else {}  # at the behaviour policy
@@ -271,7 +276,7 @@ class PPO:
                 dist = self.actor.dist(b_obs[mb])
                 logratio = dist.log_prob(b_actions[mb]).sum(-1) - b_logp[mb]
                 ratio = logratio.exp()
-                mb_adv = combine(b_adv[0, mb] * self.reward_scale(), -b_adv[1, mb] / (1 - cfg.gamma), lam)
+                mb_adv = combine(b_adv[0, mb] * self.reward_scale(), -b_adv[1, mb] / (1 - cfg.gamma), lam_r)
                 policy_loss = torch.max(-mb_adv * ratio,
                                         -mb_adv * ratio.clamp(1 - cfg.clip_coef, 1 + cfg.clip_coef)).mean()
                 value_losses = 0.5 * (self.critics(b_obs[mb]) - b_returns[:, mb]).pow(2).mean(-1)  # (2,)

@@ -29,6 +29,7 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
+from .ppo import RunningMeanStd
 from .stacked import StackedMLP
 
 
@@ -46,6 +47,7 @@ class TD3Config:
     warmup_steps: int = field(default=10_000, metadata={"help": "transitions of uniform random actions before learning"})
     buffer_size: int = field(default=1_000_000, metadata={"help": "replay capacity; the oldest are overwritten"})
     updates_per_step: float = field(default=1.0, metadata={"help": "gradient steps per stored transition"})
+    lam_in_reward_units: bool = field(default=True, metadata={"help": "λ weighs g in units of the reward's scale: the actor maximises r + λ·(1 − γ)·σ_G·g"})
 
 
 # ---- networks -----------------------------------------------------------------------------------
@@ -121,6 +123,8 @@ class TD3:
         self.stored = 0      # transitions stored so far (keeps counting past the capacity)
         self.credit = 0.0    # gradient steps owed: updates_per_step × transitions since the last update
         self.critic_steps = 0
+        self.returns = np.zeros(num_envs)  # G_t = γ·G_{t−1} + r_t from each episode's start, per env
+        self.ret_rms = RunningMeanStd()    # its spread σ_G: the reward's scale, the unit λ may be given in
         self.last_stats = dict.fromkeys(("critic_loss", "actor_loss", "q_r", "q_g"), float("nan"))
 
     def act(self, obs: np.ndarray, deterministic: bool = False) -> np.ndarray:
@@ -136,6 +140,9 @@ class TD3:
     def store(self, obs, action, reward, g, terminated, truncated, next_obs) -> None:
         # `truncated` is not stored: at a time limit the next state's value still counts.
         self.buffer.add(obs, action, reward, g, terminated, next_obs)
+        self.returns = self.cfg.gamma * self.returns + reward
+        self.ret_rms.update(self.returns)
+        self.returns[terminated | truncated] = 0.0
         self.stored += len(obs)
         if self.ready():  # learning starts after the warm-up, one step per transition from then on
             self.credit += self.cfg.updates_per_step * len(obs)
@@ -158,6 +165,7 @@ class TD3:
         cfg = self.cfg
         steps = round(self.credit)
         self.credit -= steps
+        lam = lam * (1 - cfg.gamma) * self.ret_rms.std() if cfg.lam_in_reward_units else lam  # raw units
         critic_losses, actor_losses, q_r, q_g = [], [], [], []
         for _ in range(steps):
             idx = self.rng.integers(0, self.buffer.size, cfg.batch_size)
@@ -190,7 +198,7 @@ class TD3:
         for key, values in (("critic_loss", critic_losses), ("actor_loss", actor_losses), ("q_r", q_r), ("q_g", q_g)):
             if values:
                 self.last_stats[key] = float(np.mean(values))
-        return {**self.last_stats, "grad_steps": float(steps)}
+        return {**self.last_stats, "grad_steps": float(steps), "reward_scale": self.ret_rms.std()}
 
     def state_dict(self) -> dict:
         # Deep copies, so the checkpoint does not change as training goes on (the buffer copies itself).
@@ -200,6 +208,7 @@ class TD3:
             "actor_opt": self.actor_opt.state_dict(), "critic_opt": self.critic_opt.state_dict(),
             "rng": self.rng.bit_generator.state, "gen": self.gen.get_state(), "stored": self.stored,
             "credit": self.credit, "critic_steps": self.critic_steps, "last_stats": self.last_stats,
+            "returns": torch.tensor(self.returns), "ret_rms": self.ret_rms.state_dict(),
         }), "buffer": self.buffer.state_dict()}
 
     def load_state_dict(self, d: dict) -> None:
@@ -210,4 +219,6 @@ class TD3:
         self.gen.set_state(d["gen"])
         self.stored, self.credit, self.critic_steps = d["stored"], d["credit"], d["critic_steps"]
         self.last_stats = d["last_stats"]
+        self.returns = d["returns"].numpy().copy()
+        self.ret_rms.load_state_dict(d["ret_rms"])
         self.buffer.load_state_dict(d["buffer"])

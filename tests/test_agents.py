@@ -3,13 +3,14 @@ the spread of PPO's ∇V_g estimate), λ reaching only the policy's loss, learni
 replay ring, target smoothing, checkpoints and determinism. CPU only, no pybullet."""
 
 import io
+from dataclasses import replace
 
 import numpy as np
 import pytest
 import torch
 
 from agents import PPO, TD3, PPOConfig, TD3Config
-from agents.ppo import combine, gae
+from agents.ppo import RunningMeanStd, combine, discounted_returns, gae
 from agents.td3 import ReplayBuffer
 
 torch.set_num_threads(1)
@@ -164,10 +165,10 @@ def test_combine_weighs_literally_then_standardises():
     assert torch.allclose(combine(adv_r, adv_g, 1e6), z(adv_g), atol=1e-5)              # λ → ∞: the constraint alone
 
 
-def filled_ppo(seed: int = 0) -> PPO:
+def filled_ppo(seed: int = 0, cfg: PPOConfig = SMALL_PPO) -> PPO:
     """A PPO agent with one full rollout of the point mass (g near the origin), ready to update."""
-    agent = PPO(1, 1, 4, SMALL_PPO, seed=seed)
-    train(agent, 4, SMALL_PPO.rollout_steps - 1, g_fn=g_near_origin)  # stops one step short of the update
+    agent = PPO(1, 1, 4, cfg, seed=seed)
+    train(agent, 4, cfg.rollout_steps - 1, g_fn=g_near_origin)  # stops one step short of the update
     env = PointMass(4, 9)
     obs = env.reset()
     action = agent.act(obs)
@@ -189,6 +190,16 @@ def test_ppo_lam_enters_only_the_policy_loss():
     assert not same(params(runs[0.0], ["actor"]), params(runs[5.0], ["actor"]))      # the policy: not
 
 
+def filled_td3(cfg: TD3Config) -> TD3:
+    agent, rng = TD3(3, 2, 4, cfg, seed=0), np.random.default_rng(0)
+    for t in range(8):  # 32 transitions: the warm-up, then learning is due; episodes of 3 steps
+        obs = rng.normal(size=(4, 3)).astype(np.float32)
+        agent.store(obs, agent.act(obs), rng.normal(size=4), (rng.random(4) < 0.5).astype(np.float32),
+                    np.zeros(4, bool), np.full(4, t % 3 == 2), obs + 0.1)
+    agent.credit = 2.0  # exactly one delayed cycle: two critic steps, then one actor step
+    return agent
+
+
 def test_td3_critics_ignore_lam_and_only_the_actor_step_differs():
     agent = TD3(3, 2, 1, TD3Config(hidden=16, policy_noise=0.0), seed=0)
     rewards, g = torch.tensor([1.0, 2.0, 3.0]), torch.tensor([1.0, 0.0, 1.0])
@@ -198,19 +209,38 @@ def test_td3_critics_ignore_lam_and_only_the_actor_step_differs():
     assert torch.allclose(y, torch.stack([rewards, g]) + 0.99 * (1 - terminated) * q_next)
     assert torch.equal(y[:, 2], torch.tensor([3.0, 1.0]))  # a termination drops the bootstrap
 
-    cfg = TD3Config(hidden=16, batch_size=8, warmup_steps=32, policy_delay=2)
     runs = {}
     for lam in (0.0, 5.0):
-        agent, rng = TD3(3, 2, 4, cfg, seed=0), np.random.default_rng(0)
-        for _ in range(8):  # 32 transitions: the warm-up, then learning is due
-            obs = rng.normal(size=(4, 3)).astype(np.float32)
-            agent.store(obs, agent.act(obs), rng.normal(size=4), (rng.random(4) < 0.5).astype(np.float32),
-                        np.zeros(4, bool), np.zeros(4, bool), obs + 0.1)
-        agent.credit = 2.0  # exactly one delayed cycle: two critic steps, then one actor step
+        agent = filled_td3(TD3Config(hidden=16, batch_size=8, warmup_steps=32, policy_delay=2))
         agent.update(lam)
         runs[lam] = agent
     assert same(params(runs[0.0], ["critics", "critics_target"]), params(runs[5.0], ["critics", "critics_target"]))
     assert not same(params(runs[0.0], ["actor"]), params(runs[5.0], ["actor"]))
+
+
+@pytest.mark.parametrize("make, scale", [
+    (lambda units: filled_ppo(cfg=replace(SMALL_PPO, lam_in_reward_units=units)), lambda agent: agent.reward_scale()),
+    (lambda units: filled_td3(TD3Config(hidden=16, batch_size=8, warmup_steps=32, lam_in_reward_units=units)),
+     lambda agent: agent.ret_rms.std()),
+], ids=["ppo", "td3"])
+def test_lam_in_reward_units_is_lam_times_the_reward_scale(make, scale):
+    # λ given in reward units acts as the raw λ·(1 − γ)·σ_G, σ_G the spread of the discounted returns
+    in_units = make(True)
+    in_units.update(5.0)
+    raw_equivalent, raw_5 = make(False), make(False)
+    raw_equivalent.update(5.0 * (1 - 0.99) * scale(in_units))
+    raw_5.update(5.0)
+    assert same(params(in_units, ["actor"]), params(raw_equivalent, ["actor"]))
+    assert not same(params(in_units, ["actor"]), params(raw_5, ["actor"]))
+
+
+def test_td3_reward_scale_is_the_spread_of_discounted_returns_from_each_episode_start():
+    agent = filled_td3(TD3Config(hidden=16, batch_size=8, warmup_steps=32))
+    rewards = np.stack([agent.buffer.rewards[4 * t: 4 * t + 4] for t in range(8)])          # (T, envs)
+    done = np.stack([np.full(4, t % 3 == 2) for t in range(8)])
+    expected = RunningMeanStd()
+    expected.update(discounted_returns(rewards.astype(np.float64), done, 0.99).reshape(-1))
+    assert agent.ret_rms.std() == pytest.approx(expected.std(), rel=1e-6)
 
 
 # ---- the spread of the ∇V_g estimate (PPO's measure_g_grad) ------------------------------------------
