@@ -50,16 +50,10 @@ class PPOConfig:
     vf_coef: float = field(default=0.5, metadata={"help": "value-loss coefficient c_v"})
     hidden: int = field(default=64, metadata={"help": "width of the two tanh layers of the actor and each critic"})
     log_std_init: float = field(default=-0.5, metadata={"help": "initial log σ of the policy (Spinning Up's -0.5: σ ≈ 0.61; CleanRL's 0: σ = 1)"})
-    sigma_end: float = field(default=0.0, metadata={"help": "σ is capped by a ceiling falling log-linearly from exp(log_std_init) to this over total_updates (0: no ceiling)"})
     obs_clip: float = field(default=10.0, metadata={"help": "normalised observations clipped to ±obs_clip"})
     scale_reward: bool = field(default=True, metadata={"help": "divide r by a running std of its discounted returns"})
     lam_in_reward_units: bool = field(default=True, metadata={"help": "λ weighs g in units of the reward's scale: the policy maximises r + λ·(1 − γ)·σ_G·g"})
     measure_g_grad: bool = field(default=False, metadata={"help": "report the spread of the ∇V_g estimate (g_grad_*)"})
-
-    def __post_init__(self):
-        if self.sigma_end < 0 or (self.sigma_end > 0 and self.total_updates <= 0):
-            raise ValueError(f"sigma_end must be 0 (no ceiling) or > 0 with total_updates > 0 (its ceiling falls "
-                             f"over the run's updates); got sigma_end={self.sigma_end}, total_updates={self.total_updates}")
 
 
 # ---- pure helpers -------------------------------------------------------------------------------
@@ -309,15 +303,7 @@ class PPO:
         self.obs_rms.update(buf.obs.reshape(-1, buf.obs.shape[-1]))
         buf.t = 0
         self.updates += 1
-        if cfg.sigma_end > 0:  # the ceiling of the next rollout's σ: learned below it, held at it otherwise
-            with torch.no_grad():
-                self.actor.log_std.clamp_(max=self.log_sigma_ceiling())
         return stats
-
-    def log_sigma_ceiling(self) -> float:
-        """log σ's ceiling after `updates` updates: log σ₀ + (log σ_end − log σ₀)·min(1, updates / total_updates)."""
-        cfg = self.cfg
-        return cfg.log_std_init + (np.log(cfg.sigma_end) - cfg.log_std_init) * min(1.0, self.updates / cfg.total_updates)
 
     def _g_grad_stats(self, obs: torch.Tensor, actions: torch.Tensor) -> dict[str, float]:
         """How noisy REINFORCE's estimate of ∇_θ V_g (V_g = E[Σ_t g_t]) is, from this rollout's episodes:

@@ -368,14 +368,3 @@ def test_ppo_lr_decays_to_zero_over_total_updates():
     agent, lrs = PPO(1, 1, 4, PPOConfig(rollout_steps=20, total_updates=4, lr=1e-3), seed=0), []
     train(agent, 4, 80, on_step=lambda step, obs: lrs.append(agent.optimizer.param_groups[0]["lr"]) if step % 20 == 19 else None)
     assert lrs == pytest.approx([1e-3, 0.75e-3, 0.5e-3, 0.25e-3])  # the lr of updates 0..3: the last one is still > 0
-
-
-@pytest.mark.parametrize("sigma_end", [0.0, 0.1])
-def test_ppo_sigma_ceiling_falls_log_linearly_to_sigma_end(sigma_end):
-    cfg = PPOConfig(rollout_steps=20, total_updates=4, log_std_init=0.0, sigma_end=sigma_end)
-    agent, sigmas = PPO(1, 1, 4, cfg, seed=0), []
-    train(agent, 4, 120, on_step=lambda step, obs: sigmas.append(agent.actor.log_std.exp().item()) if step % 20 == 0 else None)
-    if sigma_end == 0:  # no ceiling: σ is learned freely and barely moves in 6 short updates
-        assert min(sigmas) > 0.5
-    else:  # the rollout after update k acts with σ ≤ 1·0.1^(k/4), and the ceiling binds on this easy task
-        assert sigmas == pytest.approx([1.0, 0.1 ** 0.25, 0.1 ** 0.5, 0.1 ** 0.75, 0.1, 0.1], rel=1e-5)

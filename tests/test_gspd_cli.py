@@ -75,7 +75,6 @@ def test_a_new_run_never_overwrites_an_old_one(tmp_path):
     (["--lam-lr", "-0.1"], ">= 0"),
     (["--agent-opt", "bogus=1"], "valid:"),
     (["--agent-opt", "log_std_init=abc"], "takes a float"),
-    (["--agent-opt", "sigma_end=0.1", "--agent-opt", "total_updates=0"], "total_updates > 0"),
     (["--num-envs", "1", "--horizon", "5", "--N", "2"], "2 samples at least"),  # 5 samples in 8 minibatches
     (["--dual", "adam"], "'sgd', 'pid'"),
     (["--pid-avg", "1"], "[0, 1)"),
