@@ -11,13 +11,16 @@ uses a rollout of `rollout_steps` steps from each of `num_envs` envs; s'_t is th
                      (a truncation keeps the bootstrap V(s'_t): the time limit is not part of the task)
     GAE              Â_t = δ_t + γ·λ_GAE·(1 − done_t)·Â_{t+1},   done_t = term_t or trunc_t
     value targets    R_t = Â_t + V(s_t), per critic; λ appears in neither
-    policy advantage Â_t = z(σ_G·Â^r_t − λ·Â^h_t / (1 − γ))    λ: the value passed to update()
-                     z: standardised per minibatch (`combine`)
+    policy advantage Â_t = z(σ_G·Â^r_t − λ_raw·Â^h_t / (1 − γ))    z: standardised per minibatch (`combine`)
+                     λ_raw = λ·(1 − γ)·σ_G, λ the value passed to update() in units of the reward's scale
+                     (lam_in_reward_units, the default; then Â_t = z(Â^r_t − λ·Â^h_t): each critic in its own
+                     units), or λ_raw = λ with lam_in_reward_units=0
     ratio            ρ_t = π_θ(a_t|s_t) / π_old(a_t|s_t)
     loss             −E[min(ρ_t Â_t, clip(ρ_t, 1−ε, 1+ε) Â_t)] + c_v·½E[Σ_critics (V(s_t) − R_t)²] − c_e·E[H(π_θ)]
 
 Advantages are linear in the reward, and Σ_t (1 − g_t) = T − Σ_t g_t, so σ_G·Â^r − λ·Â^h/(1 − γ) is the
-advantage of r + λ·g: the policy maximises Algorithm 1's reward with the paper's λ. The second critic
+advantage of r + λ_raw·g: the policy maximises Algorithm 1's reward, its λ rescaled by the slowly moving
+reward scale (literally the paper's λ with lam_in_reward_units=0). The second critic
 values 1 − g rather than g because it is 0 wherever the policy is safe: its errors stay small exactly
 where most of the episode is, and λ multiplies them.
 """

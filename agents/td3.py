@@ -8,12 +8,14 @@ TD3-Lagrangian layout). Actions live in [-1, 1], so every noise scale is in acti
                      y_g = g + γ·(1 − term)·min(Q'_g1(s', ã), Q'_g2(s', ã))
                      (only a termination zeroes the bootstrap; a time-limit truncation does not)
     critic loss      Σ_i E[(Q_ri(s, a) − y_r)²] + Σ_i E[(Q_gi(s, a) − y_g)²]
-    actor loss       −E[Q_r1(s, μ(s)) + λ·Q_g1(s, μ(s))] / (1 + λ), every `policy_delay` critic steps,
-                     λ: the value passed to update(), the only place it enters; followed by
+    actor loss       −E[Q_r1(s, μ(s)) + λ_raw·Q_g1(s, μ(s))] / (1 + λ_raw), every `policy_delay` critic steps,
+                     λ_raw = λ·(1 − γ)·σ_G, λ the value passed to update() in units of the reward's scale
+                     (σ_G: running std of the discounted returns G_t = γ·G_{t−1} + r_t, as PPO's; λ_raw = λ
+                     with lam_in_reward_units=0), the only place λ enters; followed by
     target nets      θ' ← τ·θ + (1 − τ)·θ'
     behaviour        a = clip(μ(s) + N(0, σ²), −1, 1), uniform in [-1, 1] for the first warmup_steps
 
-Since Q_r + λ·Q_g is the value of r + λ·g, the actor still maximises Algorithm 1's reward, and a stored
+Since Q_r + λ_raw·Q_g is the value of r + λ_raw·g, the actor still maximises Algorithm 1's reward, and a stored
 transition never has to be re-scored when λ moves: the critics learn r and g, which λ does not change.
 No observation normaliser, as in the author's code: with a replay buffer, a moving normaliser would
 silently change the meaning of every stored transition.
