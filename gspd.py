@@ -67,7 +67,7 @@ class Config:
     unconstrained: bool = field(default=False, metadata={"help": "Keep lam at 0 and make no dual steps: plain RL, the paper's upper bound on return."})
     delta: float = field(default=0.05, metadata={"help": "Allowed failure probability: the target is P(episode safe) >= 1 - delta (the paper: 0.05)."})
     lam0: float = field(default=0.0, metadata={"help": "Initial dual variable lam^0 (the paper: 0)."})
-    lam_lr: float = field(default=0.2, metadata={"help": "Dual step size eta_lam of Algorithm 1, line 10, for lam in units of the reward's scale (not given in the paper; chosen by experiment, see README)."})
+    lam_lr: float = field(default=0.2, metadata={"help": "Dual step size eta_lam of Algorithm 1, line 10, for lam in units of the reward's scale ((1 - gamma) * sigma_G; --agent-opt lam_in_reward_units=0 makes lam raw, the paper's). Not given in the paper; chosen by experiment, see README."})
     lam_max: float | None = field(default=None, metadata={"help": "Optional cap on lam, so a run that cannot be made safe does not blow up [default: no cap]."})
     dual: str = field(default="pid", metadata={"help": "Dual update: sgd is the paper's projected step (Algorithm 1, line 10); pid adds proportional and derivative terms on a running average of S (Stooke et al., 2020), with the paper's step as its integral term, so lam does not wind up (README: Results)."})
     pid_kp: float = field(default=10.0, metadata={"help": "PID dual: gain on the error (1 - delta) - S_avg."})
