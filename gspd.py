@@ -467,7 +467,12 @@ def launch(cfg: Config, run_dir: Path, resume: bool = False, on_batch=None) -> d
 
 
 def load_config(run_dir: Path) -> Config:
-    return Config(**json.loads((run_dir / "config.json").read_text()))
+    """The run's Config; a config.json this version cannot take (e.g. an option since removed) is a usage error."""
+    try:
+        return Config(**json.loads((run_dir / "config.json").read_text()))
+    except (TypeError, ValueError) as e:
+        raise click.UsageError(f"{run_dir}/config.json does not fit this version of gspd ({e}); "
+                               f"use the commit that made the run") from None
 
 
 def evaluate(cfg: Config, run_dir: Path, episodes: int, film: Film | None = None) -> dict:

@@ -1,6 +1,7 @@
 """Watching runs: `eval --gif`, `plot` and the live table in a small terminal, on tiny runs."""
 import io
 import json
+import shutil
 
 import numpy as np
 import pytest
@@ -100,6 +101,17 @@ def test_plot_bad_input_exits_2_and_writes_nothing(runs, tmp_path, args, expecte
     res = cli("plot", *[a.format(runs=runs, tmp=tmp_path) for a in args])
     assert res.exit_code == 2 and expected in res.output, res.output
     assert list(tmp_path.iterdir()) == []
+
+
+def test_a_run_of_another_version_is_a_usage_error_not_a_traceback(runs, tmp_path):
+    old = tmp_path / "old-run"
+    shutil.copytree(runs / "ball-run-N5-ppo-s0", old)
+    config = json.loads((old / "config.json").read_text())
+    (old / "config.json").write_text(json.dumps({**config, "agent_opt": ["sigma_end=0.05"]}))  # an option since removed
+    for args in (["plot", old, "-o", tmp_path / "c.png"], ["eval", old, "--episodes", "2"], ["--resume", old]):
+        res = cli(*args)
+        assert res.exit_code == 2 and "does not fit this version" in res.output and "sigma_end" in res.output, res.output
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["old-run"] and not (old / "eval.json").exists()
 
 
 @pytest.mark.parametrize("height", [24, 80])
