@@ -106,6 +106,7 @@ def test_plot_bad_input_exits_2_and_writes_nothing(runs, tmp_path, args, expecte
 def test_a_run_of_another_version_is_a_usage_error_not_a_traceback(runs, tmp_path):
     old = tmp_path / "old-run"
     shutil.copytree(runs / "ball-run-N5-ppo-s0", old)
+    (old / "eval.json").unlink(missing_ok=True)  # other tests of this module evaluate the shared run
     config = json.loads((old / "config.json").read_text())
     (old / "config.json").write_text(json.dumps({**config, "agent_opt": ["sigma_end=0.05"]}))  # an option since removed
     for args in (["plot", old, "-o", tmp_path / "c.png"], ["eval", old, "--episodes", "2"], ["--resume", old]):
