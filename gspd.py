@@ -357,8 +357,11 @@ def train(cfg: Config, run_dir: Path | None = None, resume: bool = False, on_bat
     agent = make_agent(cfg, vec.observation_space.shape[0], vec.action_space.shape[0])
     dual, rows, update_rows = Dual(cfg), [], []
     if resume:  # back to the checkpoint: rows written after it are dropped and made again
-        ckpt = torch.load(run_dir / "checkpoint.pt", weights_only=False)
-        agent.load_state_dict(ckpt["agent"])
+        try:
+            ckpt = load_checkpoint(run_dir, agent)
+        except click.UsageError:
+            vec.close()
+            raise
         dual.load_state_dict(ckpt["dual"])
         rows = read_csv(run_dir / "progress.csv")[: ckpt["episode"]]
         update_rows = [u for u in read_csv(run_dir / "updates.csv") if u["episode"] <= ckpt["episode"]]
@@ -466,6 +469,17 @@ def launch(cfg: Config, run_dir: Path, resume: bool = False, on_batch=None) -> d
     return summary
 
 
+def load_checkpoint(run_dir: Path, agent) -> dict:
+    """Load checkpoint.pt's agent state into `agent` and return the checkpoint; one of another version is a usage error."""
+    ckpt = torch.load(run_dir / "checkpoint.pt", weights_only=False)
+    try:
+        agent.load_state_dict(ckpt["agent"])
+    except (KeyError, RuntimeError) as e:
+        raise click.UsageError(f"{run_dir}/checkpoint.pt does not fit this version of gspd ({type(e).__name__}: {e}); "
+                               f"use the commit that made the run") from None
+    return ckpt
+
+
 def load_config(run_dir: Path) -> Config:
     """The run's Config; a config.json this version cannot take (e.g. an option since removed) is a usage error."""
     try:
@@ -486,8 +500,7 @@ def evaluate(cfg: Config, run_dir: Path, episodes: int, film: Film | None = None
     rets, costs, safes = [], [], []
     with make_envs(cfg, min(cfg.num_envs, episodes), render=film.episodes if film else 0) as vec:
         agent = make_agent(cfg, vec.observation_space.shape[0], vec.action_space.shape[0])
-        ckpt = torch.load(run_dir / "checkpoint.pt", weights_only=False)
-        agent.load_state_dict(ckpt["agent"])
+        ckpt = load_checkpoint(run_dir, agent)
         for k in range(0, episodes, cfg.num_envs):
             n = min(cfg.num_envs, episodes - k)  # the last batch runs only the episodes left
             ret, cost, S, _, _ = rollout(vec, agent, [episode_seed(cfg.seed, 1, k + i) for i in range(n)], True, cfg.N,

@@ -5,6 +5,7 @@ import shutil
 
 import numpy as np
 import pytest
+import torch
 from click.testing import CliRunner
 from PIL import Image
 from rich.console import Console
@@ -113,6 +114,20 @@ def test_a_run_of_another_version_is_a_usage_error_not_a_traceback(runs, tmp_pat
         res = cli(*args)
         assert res.exit_code == 2 and "does not fit this version" in res.output and "sigma_end" in res.output, res.output
     assert sorted(p.name for p in tmp_path.iterdir()) == ["old-run"] and not (old / "eval.json").exists()
+
+
+def test_a_checkpoint_of_another_version_is_a_usage_error_not_a_traceback(runs, tmp_path):
+    old = tmp_path / "old-run"
+    shutil.copytree(runs / "ball-run-N5-ppo-s0", old)
+    (old / "eval.json").unlink(missing_ok=True)
+    ckpt = torch.load(old / "checkpoint.pt", weights_only=False)
+    del ckpt["agent"]["ret_rms"]  # a checkpoint written before a field of the agent's state existed
+    torch.save(ckpt, old / "checkpoint.pt")
+    before = (old / "progress.csv").read_text()
+    for args in (["eval", old, "--episodes", "2"], ["--resume", old]):
+        res = cli(*args)
+        assert res.exit_code == 2 and "checkpoint.pt does not fit this version" in res.output, res.output
+    assert not (old / "eval.json").exists() and (old / "progress.csv").read_text() == before
 
 
 @pytest.mark.parametrize("height", [24, 80])
