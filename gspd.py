@@ -9,7 +9,7 @@ An episode has T steps, t = 0..T-1 (the paper writes t = 0..T; we count steps, s
 so lam rises after an unsafe episode (S = 0) and falls after a safe one: it settles where P(S = 1) = 1 - delta.
 lam is counted in units of the reward's scale u = (1 - gamma) * sigma_G (sigma_G: the running std of the discounted
 returns, tracked by the agent): the agent maximises r_t + lam * u * g_t, so one eta_lam serves tasks whose rewards
-differ 100-fold (README: the dual's unit). --agent-opt lam_in_reward_units=0 gives the literal r_t + lam * g_t.
+differ 100-fold (README: Conventions and choices). --agent-opt lam_in_reward_units=0 gives the literal r_t + lam * g_t.
 N = 0 is the cumulative CMDP constraint (CSRL, eq. 4); N = T-1 makes g_{T-1} = S the only non-zero term
 (PSRL, eq. 2); lam fixed at 0 is unconstrained RL. Theorem 2: if sum_t E[g_t] >= T - N - delta then
 P(S = 1) >= 1 - delta.
