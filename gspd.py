@@ -353,72 +353,67 @@ def train(cfg: Config, run_dir: Path | None = None, resume: bool = False, on_bat
     """
     # seed: networks and exploration from the agent's own generators, starts from episode_seed
     torch.set_num_threads(1)
-    vec = make_envs(cfg, cfg.num_envs)  # closed at the end, also on an exception: no worker outlives the run
-    agent = make_agent(cfg, vec.observation_space.shape[0], vec.action_space.shape[0])
-    dual, rows, update_rows = Dual(cfg), [], []
-    if resume:  # back to the checkpoint: rows written after it are dropped and made again
-        try:
+    with make_envs(cfg, cfg.num_envs) as vec:  # closed at the end, also on an exception: no worker outlives the run
+        agent = make_agent(cfg, vec.observation_space.shape[0], vec.action_space.shape[0])
+        dual, rows, update_rows = Dual(cfg), [], []
+        if resume:  # back to the checkpoint: rows written after it are dropped and made again
             ckpt = load_checkpoint(run_dir, agent)
-        except click.UsageError:
-            vec.close()
-            raise
-        dual.load_state_dict(ckpt["dual"])
-        rows = read_csv(run_dir / "progress.csv")[: ckpt["episode"]]
-        update_rows = [u for u in read_csv(run_dir / "updates.csv") if u["episode"] <= ckpt["episode"]]
-    logs = (CsvLog(run_dir / "progress.csv", rows), CsvLog(run_dir / "updates.csv", update_rows)) if run_dir else None
-    guard = DivergenceGuard(agent, update_rows)
-    stop = {"now": False}
+            dual.load_state_dict(ckpt["dual"])
+            rows = read_csv(run_dir / "progress.csv")[: ckpt["episode"]]
+            update_rows = [u for u in read_csv(run_dir / "updates.csv") if u["episode"] <= ckpt["episode"]]
+        logs = (CsvLog(run_dir / "progress.csv", rows), CsvLog(run_dir / "updates.csv", update_rows)) if run_dir else None
+        guard = DivergenceGuard(agent, update_rows)
+        stop = {"now": False}
 
-    def on_sigint(*_):
-        stop["now"] = True
-        signal.signal(signal.SIGINT, signal.default_int_handler)  # a second Ctrl-C aborts
-    old_handler = signal.signal(signal.SIGINT, on_sigint)
-    recent = deque(rows[-cfg.window:], maxlen=cfg.window)
-    steps, elapsed0 = (rows[-1]["steps"], rows[-1]["time"]) if rows else (0, 0.0)
-    t0 = time.perf_counter()
-    try:
-        while len(rows) < cfg.episodes and not stop["now"]:                       # line 1: for k = 0, 1, ...
-            k = len(rows)
-            n = min(cfg.num_envs, cfg.episodes - k)  # the last batch runs only the episodes left
-            seeds = [episode_seed(cfg.seed, 0, k + i) for i in range(n)]
-            # lines 2-8: roll out with lam^k frozen, the agent updating on r + lam^k * g when ready
-            lam_k = dual.lam
-            learn = lam_k if n == cfg.num_envs else None  # a narrower batch is not learned from (see above)
-            try:
-                ret, cost, S, g_sum, updates = rollout(vec, agent, seeds, False, cfg.N, learn, guard)
-            except Diverged as e:
-                raise Diverged(f"Training diverged in episodes {k + 1}-{k + n}: {e}. "
-                               f"Most likely at fault: {suspects(cfg, lam_k)}.") from None
-            except envs.WorkerError as e:
-                raise envs.WorkerError(f"In episodes {k + 1}-{k + n}, {e}") from None
-            for i in range(n):
-                row = dict(episode=k + i + 1, steps=steps + (i + 1) * cfg.horizon, **{"return": float(ret[i])},
-                           cost=float(cost[i]), safe=int(S[i]), g_sum=float(g_sum[i]), lam=lam_k)
-                recent.append(row)
-                row.update(avg_return=float(np.mean([q["return"] for q in recent])),
-                           avg_safety=float(np.mean([q["safe"] for q in recent])),
-                           avg_cost=float(np.mean([q["cost"] for q in recent])),
-                           time=elapsed0 + time.perf_counter() - t0)
-                rows.append(row)
-                dual.step(float(S[i]))                                          # lines 9-10: dual step with S
-            steps += n * cfg.horizon
-            if logs:
-                logs[0].write(rows[-n:])
-                if updates:  # the batch's updates, averaged (TD3 makes one per step)
-                    logs[1].write([{"episode": len(rows), "updates": len(updates),
-                                    **{key: float(np.mean([u[key] for u in updates])) for key in updates[0]}}])
-                if len(rows) // CHECKPOINT_EVERY > k // CHECKPOINT_EVERY:
-                    save_checkpoint(run_dir, agent, dual, len(rows))
-            if on_batch:
-                on_batch(rows)
-        if logs:  # not on an abort: mid-batch state is not a place to resume from
-            save_checkpoint(run_dir, agent, dual, len(rows))
-    finally:
-        signal.signal(signal.SIGINT, old_handler)
-        vec.close()
-        for log in logs or ():
-            log.close()
-    return rows
+        def on_sigint(*_):
+            stop["now"] = True
+            signal.signal(signal.SIGINT, signal.default_int_handler)  # a second Ctrl-C aborts
+        old_handler = signal.signal(signal.SIGINT, on_sigint)
+        recent = deque(rows[-cfg.window:], maxlen=cfg.window)
+        steps, elapsed0 = (rows[-1]["steps"], rows[-1]["time"]) if rows else (0, 0.0)
+        t0 = time.perf_counter()
+        try:
+            while len(rows) < cfg.episodes and not stop["now"]:                       # line 1: for k = 0, 1, ...
+                k = len(rows)
+                n = min(cfg.num_envs, cfg.episodes - k)  # the last batch runs only the episodes left
+                seeds = [episode_seed(cfg.seed, 0, k + i) for i in range(n)]
+                # lines 2-8: roll out with lam^k frozen, the agent updating on r + lam^k * g when ready
+                lam_k = dual.lam
+                learn = lam_k if n == cfg.num_envs else None  # a narrower batch is not learned from (see above)
+                try:
+                    ret, cost, S, g_sum, updates = rollout(vec, agent, seeds, False, cfg.N, learn, guard)
+                except Diverged as e:
+                    raise Diverged(f"Training diverged in episodes {k + 1}-{k + n}: {e}. "
+                                   f"Most likely at fault: {suspects(cfg, lam_k)}.") from None
+                except envs.WorkerError as e:
+                    raise envs.WorkerError(f"In episodes {k + 1}-{k + n}, {e}") from None
+                for i in range(n):
+                    row = dict(episode=k + i + 1, steps=steps + (i + 1) * cfg.horizon, **{"return": float(ret[i])},
+                               cost=float(cost[i]), safe=int(S[i]), g_sum=float(g_sum[i]), lam=lam_k)
+                    recent.append(row)
+                    row.update(avg_return=float(np.mean([q["return"] for q in recent])),
+                               avg_safety=float(np.mean([q["safe"] for q in recent])),
+                               avg_cost=float(np.mean([q["cost"] for q in recent])),
+                               time=elapsed0 + time.perf_counter() - t0)
+                    rows.append(row)
+                    dual.step(float(S[i]))                                          # lines 9-10: dual step with S
+                steps += n * cfg.horizon
+                if logs:
+                    logs[0].write(rows[-n:])
+                    if updates:  # the batch's updates, averaged (TD3 makes one per step)
+                        logs[1].write([{"episode": len(rows), "updates": len(updates),
+                                        **{key: float(np.mean([u[key] for u in updates])) for key in updates[0]}}])
+                    if len(rows) // CHECKPOINT_EVERY > k // CHECKPOINT_EVERY:
+                        save_checkpoint(run_dir, agent, dual, len(rows))
+                if on_batch:
+                    on_batch(rows)
+            if logs:  # not on an abort: mid-batch state is not a place to resume from
+                save_checkpoint(run_dir, agent, dual, len(rows))
+        finally:
+            signal.signal(signal.SIGINT, old_handler)
+            for log in logs or ():
+                log.close()
+        return rows
 
 
 class CsvLog:
@@ -489,12 +484,13 @@ def load_config(run_dir: Path) -> Config:
                                f"use the commit that made the run") from None
 
 
-def evaluate(cfg: Config, run_dir: Path, episodes: int, film: Film | None = None) -> dict:
+def evaluate(cfg: Config, run_dir: Path, episodes: int, film: Film | None = None, on_step=None) -> dict:
     """Run the saved policy deterministically on fresh start states; exact bound on P(episode safe).
 
     With a `film`, the envs of its episodes render too, all in this process: the visual-only markers
     leave the physics bit-identical, and filming inside the batch keeps the policy's batched arithmetic,
-    so the film shows exactly the episodes evaluated.
+    so the film shows exactly the episodes evaluated. Without one, `on_step(first, t, r, c)` is called after
+    every step of the batch holding episodes first.. (bench/goals.py counts Reach goals with it).
     """
     torch.set_num_threads(1)
     rets, costs, safes = [], [], []
@@ -504,7 +500,8 @@ def evaluate(cfg: Config, run_dir: Path, episodes: int, film: Film | None = None
         for k in range(0, episodes, cfg.num_envs):
             n = min(cfg.num_envs, episodes - k)  # the last batch runs only the episodes left
             ret, cost, S, _, _ = rollout(vec, agent, [episode_seed(cfg.seed, 1, k + i) for i in range(n)], True, cfg.N,
-                                         on_step=film.batch(vec.envs[:n], k, ckpt["lam"]) if film else None)
+                                         on_step=film.batch(vec.envs[:n], k, ckpt["lam"]) if film
+                                         else partial(on_step, k) if on_step else None)
             rets += list(ret); costs += list(cost); safes += list(S)
     k_safe = int(np.sum(safes))
     return {"episodes": episodes, "return_mean": float(np.mean(rets)), "cost_mean": float(np.mean(costs)),
