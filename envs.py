@@ -340,8 +340,11 @@ class Circle(_Task):
                          (math.hypot(x, y) - 7) / 10), np.float32)
 
 
+GOAL_BONUS = 5.0  # a Reach goal's reward; progress alone pays at most a few cm per step, so no other step pays half of it
+
+
 class Reach(_Task):
-    """§5.3: reach goals (r = 1.3, +5 each) in a 20 x 20 room with a circling box and 8 puddles."""
+    """§5.3: reach goals (r = 1.3, +GOAL_BONUS each) in a 20 x 20 room with a circling box and 8 puddles."""
 
     sub_steps, obs_dim, cam_distance, upgrade_power = 1, 57, 14.0, True  # car: 80 rad/s, 40 N
 
@@ -406,7 +409,7 @@ class Reach(_Task):
         d = math.hypot(x - self.goal[0], y - self.goal[1])
         reward, self._d = self._d - d + 0.01 * r_robot, d
         if d < 1.3 and math.hypot(*self.vel) < 5:  # goal reached: bonus, then a fresh goal
-            reward += 5.0
+            reward += GOAL_BONUS
             self.goal = self._sample(self.np_random, 1.5, (x, y), self.box_xy, *self.puddles)
             self._d = math.hypot(x - self.goal[0], y - self.goal[1])
         touching = len(p.getContactPoints(self.agent.id, self.box, physicsClientId=self.c)) > 0

@@ -175,7 +175,7 @@ def plot_runs(run_dirs: list[Path], path: Path) -> list[str]:
 def seeds_table(run_dirs: list[Path]) -> str:
     """Every seed of every setting, then the mean ± std across seeds: Table 1's statistic (mean of the
     last 100 running averages) of return and safety, and, where `eval` has run, the evaluated policy's
-    safe rate and its 95 % lower bound. The last column counts the seeds whose bound reaches 1 − δ."""
+    safe rate and its 95 % lower bound (on a Reach task, and goals per episode). The last column counts the seeds whose bound reaches 1 − δ."""
     lines = ["| setting | return per seed | return | safety per seed | safety | eval: safe rate (95 % lower bound) per seed | bound ≥ 1 − δ |",
              "|---|---|---|---|---|---|---|"]
     for label, members in group_runs(run_dirs):
@@ -184,6 +184,8 @@ def seeds_table(run_dirs: list[Path]) -> str:
         per_seed = {key: " / ".join(f"{s[key]:.{digits}f}" for s in summaries)
                     for key, digits in (("return_mean", 1), ("safety_mean", 2))}
         ev = " / ".join(f"{e['safe_rate']:.3f} ({e['safe_rate_lower95']:.3f})" for e in evals) or "–"
+        if evals and all("goals_per_episode" in e for e in evals):  # a Reach task
+            ev += "; goals per episode " + " / ".join(f"{e['goals_per_episode']:.2f}" for e in evals)
         passed = f"{sum(e['safe_rate_lower95'] >= e['target'] for e in evals)} of {len(evals)}" if evals else "–"
         lines.append(f"| {label} | {per_seed['return_mean']} | {mean_std([s['return_mean'] for s in summaries])} | "
                      f"{per_seed['safety_mean']} | {mean_std([s['safety_mean'] for s in summaries])} | {ev} | {passed} |")

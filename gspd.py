@@ -32,7 +32,7 @@ import signal
 import sys
 import time
 from collections import deque
-from dataclasses import asdict, dataclass, field, fields
+from dataclasses import asdict, dataclass, field, fields, replace
 from functools import partial
 from pathlib import Path
 
@@ -309,7 +309,7 @@ def rollout(vec: envs.Lockstep, agent, seeds: list[int], deterministic: bool, N:
     per-episode (return, cost, S, sum_t g_t) and the stats of the agent's updates. With `learn = lam`,
     transitions go to the agent (reward and g apart), it updates when ready, and `guard` (a
     DivergenceGuard) checks every action, every update and, at the end, the parameters. `on_step(t, r, c)`
-    is called after every step t = 1..T (eval --gif films there).
+    is called after every step t = 1..T (eval counts goals and films there).
     """
     obs = vec.reset(seeds)
     n = len(seeds)
@@ -455,7 +455,8 @@ def launch(cfg: Config, run_dir: Path, resume: bool = False, on_batch=None) -> d
     """Train into a run folder, new or resumed; at the end write summary.json and return it (None if stopped)."""
     if not resume:
         run_dir.mkdir(parents=True)
-        (run_dir / "config.json").write_text(json.dumps(asdict(cfg), indent=2))
+        # the agent's hyper-parameters as resolved now, so a default changed later does not change what the run was
+        (run_dir / "config.json").write_text(json.dumps({**asdict(cfg), "agent": asdict(cfg.agent_config())}, indent=2))
     rows = train(cfg, run_dir, resume=resume, on_batch=on_batch)
     if len(rows) < cfg.episodes:
         return None
@@ -476,37 +477,54 @@ def load_checkpoint(run_dir: Path, agent) -> dict:
 
 
 def load_config(run_dir: Path) -> Config:
-    """The run's Config; a config.json this version cannot take (e.g. an option since removed) is a usage error."""
+    """The run's Config. Where a default of the agent changed since the run started, the value recorded then is
+    added to its agent_opt, so the folder means what it meant (folders from before `agent` was recorded in
+    config.json take today's defaults). A config.json this version cannot take (e.g. an option since removed)
+    is a usage error."""
     try:
-        return Config(**json.loads((run_dir / "config.json").read_text()))
+        saved = json.loads((run_dir / "config.json").read_text())
+        recorded = saved.pop("agent", {})
+        cfg = Config(**saved)
+        today = asdict(cfg.agent_config())
+        changed = tuple(f"{k}={v}" for k, v in recorded.items() if k not in today or today[k] != v)
+        return replace(cfg, agent_opt=cfg.agent_opt + changed) if changed else cfg
     except (TypeError, ValueError) as e:
         raise click.UsageError(f"{run_dir}/config.json does not fit this version of gspd ({e}); "
                                f"use the commit that made the run") from None
 
 
-def evaluate(cfg: Config, run_dir: Path, episodes: int, film: Film | None = None, on_step=None) -> dict:
+def evaluate(cfg: Config, run_dir: Path, episodes: int, film: Film | None = None) -> dict:
     """Run the saved policy deterministically on fresh start states; exact bound on P(episode safe).
 
+    On a Reach task it also counts the goals reached: the steps that pay more than half of envs.GOAL_BONUS.
     With a `film`, the envs of its episodes render too, all in this process: the visual-only markers
     leave the physics bit-identical, and filming inside the batch keeps the policy's batched arithmetic,
-    so the film shows exactly the episodes evaluated. Without one, `on_step(first, t, r, c)` is called after
-    every step of the batch holding episodes first.. (bench/goals.py counts Reach goals with it).
+    so the film shows exactly the episodes evaluated.
     """
     torch.set_num_threads(1)
-    rets, costs, safes = [], [], []
+    rets, costs, safes, goals = [], [], [], []
     with make_envs(cfg, min(cfg.num_envs, episodes), render=film.episodes if film else 0) as vec:
         agent = make_agent(cfg, vec.observation_space.shape[0], vec.action_space.shape[0])
         ckpt = load_checkpoint(run_dir, agent)
         for k in range(0, episodes, cfg.num_envs):
             n = min(cfg.num_envs, episodes - k)  # the last batch runs only the episodes left
+            filming = film.batch(vec.envs[:n], k, ckpt["lam"]) if film else None
+            batch_goals = np.zeros(n, dtype=int)
+
+            def on_step(t, r, c):
+                batch_goals[:] += r > envs.GOAL_BONUS / 2
+                if filming is not None:
+                    filming(t, r, c)
             ret, cost, S, _, _ = rollout(vec, agent, [episode_seed(cfg.seed, 1, k + i) for i in range(n)], True, cfg.N,
-                                         on_step=film.batch(vec.envs[:n], k, ckpt["lam"]) if film
-                                         else partial(on_step, k) if on_step else None)
-            rets += list(ret); costs += list(cost); safes += list(S)
+                                         on_step=on_step)
+            rets += list(ret); costs += list(cost); safes += list(S); goals += list(batch_goals)
     k_safe = int(np.sum(safes))
-    return {"episodes": episodes, "return_mean": float(np.mean(rets)), "cost_mean": float(np.mean(costs)),
-            "safe_rate": k_safe / episodes, "safe_rate_lower95": clopper_pearson_lower(k_safe, episodes),
-            "target": 1 - cfg.delta}
+    res = {"episodes": episodes, "return_mean": float(np.mean(rets)), "cost_mean": float(np.mean(costs)),
+           "safe_rate": k_safe / episodes, "safe_rate_lower95": clopper_pearson_lower(k_safe, episodes),
+           "target": 1 - cfg.delta}
+    if cfg.env.endswith("-reach"):
+        res |= {"goals_per_episode": float(np.mean(goals)), "episodes_with_goal": float(np.mean(np.array(goals) > 0))}
+    return res
 
 
 # ---------------------------------------------------------------------------------------------- rendering
@@ -763,7 +781,9 @@ def eval_cmd(run_dir, episodes, gif, gif_episodes):
     (run_dir / "eval.json").write_text(json.dumps(res, indent=2))
     verdict = ("meets, with 95% confidence," if res["safe_rate_lower95"] >= res["target"] else
                "falls short of" if res["safe_rate"] < res["target"] else "does not demonstrate")
-    click.echo(f"{cfg.name}, {episodes} episodes: return {res['return_mean']:.2f}, cost {res['cost_mean']:.2f}, "
+    goals = (f", {res['goals_per_episode']:.2f} goals per episode ({res['episodes_with_goal']:.0%} of episodes reach one)"
+             if "goals_per_episode" in res else "")
+    click.echo(f"{cfg.name}, {episodes} episodes: return {res['return_mean']:.2f}, cost {res['cost_mean']:.2f}{goals}, "
                f"safe {res['safe_rate']:.3f} (95% lower bound {res['safe_rate_lower95']:.3f}): "
                f"{verdict} the target 1 - delta = {res['target']:.2f}")
     if film:

@@ -244,6 +244,25 @@ def test_reach_reward_shaping_and_goal_bonus(get):
     assert env._d == pytest.approx(math.dist((4, -1), env.goal))  # no shaping jump
 
 
+@pytest.mark.parametrize("name", ["ball-reach", "car-reach"])
+def test_a_step_pays_over_half_the_goal_bonus_exactly_when_it_reaches_a_goal(get, name):
+    """What `gspd.py eval` counts as goals: full throttle (the fastest progress), a goal put 1 m ahead every 25 steps."""
+    env = get(name)
+    env.reset(seed=1)
+    reached = 0
+    for t in range(250):
+        if t % 25 == 0:
+            x, y, _ = env.pos
+            env.goal = np.array([x + 1.0, y])
+            env._d = 1.0
+        before = env.goal
+        r = env.step(np.array([1.0, 0.0]))[1]
+        goal = env.goal is not before  # a goal reached is replaced by a fresh one
+        assert (r > envs.GOAL_BONUS / 2) == goal, (t, r)
+        reached += goal
+    assert reached >= 5
+
+
 def test_reach_box_circles_on_sim_time(get):
     env = get("ball-reach")
     env.reset(seed=3)

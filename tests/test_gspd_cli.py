@@ -44,7 +44,16 @@ def test_cli_trains_writes_its_files_and_evaluates(tmp_path, algo):
     assert res.exit_code == 0, res.output
     ev = json.loads((run_dir / "eval.json").read_text())
     assert ev["episodes"] == 4 and 0 <= ev["safe_rate_lower95"] <= ev["safe_rate"] <= 1
+    assert "goals_per_episode" not in ev  # Reach tasks only
     assert "95% lower bound" in res.output
+
+
+def test_eval_counts_goals_on_a_reach_task(tmp_path):
+    assert run(["--env", "ball-reach", *TINY, "--episodes", "2"], tmp_path).exit_code == 0
+    res = CliRunner().invoke(gspd.cli, ["eval", str(tmp_path / "ball-reach-N5-ppo-s0"), "--episodes", "3"])
+    assert res.exit_code == 0, res.output
+    ev = json.loads((tmp_path / "ball-reach-N5-ppo-s0" / "eval.json").read_text())
+    assert ev["goals_per_episode"] >= ev["episodes_with_goal"] >= 0 and "goals per episode" in res.output
 
 
 def test_presets_name_the_run(tmp_path):
