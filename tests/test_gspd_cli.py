@@ -10,6 +10,7 @@ import pytest
 import torch
 from click.testing import CliRunner
 
+import experiments
 import gspd
 
 TINY = ["--horizon", "20", "--episodes", "8", "--num-envs", "2", "--window", "4", "--no-live"]
@@ -54,6 +55,7 @@ def test_eval_counts_goals_on_a_reach_task(tmp_path):
     assert res.exit_code == 0, res.output
     ev = json.loads((tmp_path / "ball-reach-N5-ppo-s0" / "eval.json").read_text())
     assert ev["goals_per_episode"] >= ev["episodes_with_goal"] >= 0 and "goals per episode" in res.output
+    assert f"goals per episode {ev['goals_per_episode']:.2f}" in experiments.seeds_table([tmp_path / "ball-reach-N5-ppo-s0"])
 
 
 def test_presets_name_the_run(tmp_path):
