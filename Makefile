@@ -5,7 +5,7 @@ PY     := $(VENV)/bin/python
 # PyPI bullet-safety-gym, the speed reference of bench-envs, gets a venv of its own: it pins an older gymnasium
 REF    := .venv-ref
 
-.PHONY: install run test bench bench-envs bench-agents bench-train table sweep pictures
+.PHONY: install run test bench bench-envs bench-agents bench-train table frontier sweep pictures
 
 install: $(VENV)/.installed
 
@@ -40,12 +40,16 @@ bench-agents: install
 bench-train: install
 	$(PY) bench/train.py
 
+# The grids train only the runs without a record in results/records/ and draw from the records: stop them
+# at will, re-run them (on any machine, from the committed records) to continue.
 sweep: install          ## the N sweep on ball-run, 3 seeds
 	$(PY) gspd.py sweep --env ball-run --Ns 0,1,2,5,10,50,T --seeds 0,1,2
 
-table: install          ## Table 1 + Figures 2-3 on all six tasks (seed 0), then ball-run over 3 seeds
-	$(PY) gspd.py table --seeds 0
-	$(PY) gspd.py table --envs ball-run --seeds 0,1,2 --results results/ball-run-3-seeds
+table: install          ## Table 1 + Figures 2-3: five settings on all six tasks, seeds 0-2 (90 runs)
+	$(PY) gspd.py table --seeds 0,1,2
+
+frontier: install       ## return against safety on ball-run as each constraint is tightened, seeds 0-2
+	$(PY) gspd.py frontier --env ball-run --seeds 0,1,2
 
 # The README's GIFs: seed 0 of each setting, trained for the paper's 3000 episodes into runs/ unless there
 # already (an interrupted run resumes), then the first episode of a 200-episode eval, filmed. The runs are

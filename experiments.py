@@ -1,46 +1,148 @@
-"""The paper's comparison (Table 1, Figures 2-3) and the N sweep, as grids of independent gspd runs.
+"""The paper's comparison (Table 1, Figures 2-3), the return-safety frontier and the N sweep, as grids of runs.
 
-    python gspd.py table --envs ball-run,ball-circle --seeds 0,1,2      (make table: all six tasks)
+    python gspd.py table --seeds 0,1,2                  (make table: five settings on all six tasks)
+    python gspd.py frontier --seeds 0,1,2               (make frontier: ball-run as each constraint is tightened)
     python gspd.py sweep --env ball-run --Ns 0,1,2,5,10,50,T --seeds 0,1,2
 
+Every finished run leaves a record, results/records/<run name>.json: its config, summary, a 200-episode eval
+and its curves thinned to about 300 points. A grid trains only the runs that have no record (an interrupted
+run resumes from its run folder's checkpoint), and draws every table and figure from the records alone, so
+a fresh clone with the records redraws them in seconds, and a grid stopped anywhere continues where it
+stopped. A record that cannot be read (a torn copy) is made again.
+
 Each run is one `gspd.launch` in a worker process with one torch thread, its envs stepped in that
-process; a finished run (its summary.json exists) is read back, an interrupted one resumes from its
-checkpoint. `--ray auto` (or an address) sends the runs to a Ray cluster instead of the local process
-pool; on several machines `--out` must then be a shared filesystem, since every worker writes its run
-folder there.
+process. `--ray auto` (or an address) sends the runs to a Ray cluster instead of the local process
+pool; on several machines `--out` and the records must then be on a shared filesystem.
 """
 from __future__ import annotations
 
 import json
+import os
 import shutil
 import statistics
+import subprocess
 from concurrent.futures import ProcessPoolExecutor
-from dataclasses import asdict, replace
+from dataclasses import asdict, dataclass, replace
 from multiprocessing import get_context
 from pathlib import Path
 
 import gspd
 
-
 # PPO logs the variance of its constraint-gradient estimate (the N sweep plots it; training is unchanged).
 # TD3 takes one gradient step per 4 env steps: at the default of 1 per step a 600k-step car-reach run costs
-# about 11 minutes on this 2-core machine (885 steps/s, make bench-train), against 6.5 at 0.25 (README, "Results").
+# about 11 minutes on this 2-core machine (885 steps/s, make bench-train), against 6.5 at 0.25 (docs/learner.md).
 AGENT_OPT = {"ppo": ("measure_g_grad=true",), "td3": ("updates_per_step=0.25",)}
+EVAL_EPISODES = 200  # per run, from start states the training never saw (--eval-episodes)
+CURVE_POINTS = 300   # a record keeps every k-th episode's running averages and lam, k = episodes // CURVE_POINTS
+CURVES = ("episode", "avg_return", "avg_safety", "avg_cost", "lam")
 
 
 def settings(N: int, horizon: int) -> dict[str, dict]:
-    """The four rows of Table 1 for one task: Config overrides by setting name."""
-    return {"Unconstrained": {"unconstrained": True}, "CSRL": {"N": 0}, "PSRL": {"N": horizon - 1},
-            f"GSRL-{N}": {"N": N}}
+    """The five rows of Table 1 for one task: Config overrides by setting name."""
+    return {"Unconstrained": {"unconstrained": True}, "CSRL (Alg. 1)": {"N": 0},
+            "CSRL (eq. 4)": {"N": 0, "dual_on": "count"}, "PSRL": {"N": horizon - 1}, f"GSRL-{N}": {"N": N}}
 
 
-def run_one(cfg_fields: dict) -> dict:
-    """Worker: run (or resume, or read back) one gspd run; return its summary plus where it lives."""
+def grid_config(base: dict, env: str, seed: int, **over) -> gspd.Config:
+    """A run of a grid: `base`, the task, the seed, the agent's grid options, then `over`."""
+    return gspd.Config(**{**base, "env": env, "seed": seed, "algo": None,
+                          "agent_opt": AGENT_OPT[gspd.Config(env=env).algo], **over})
+
+
+# ---------------------------------------------------------------------------------------------- records
+
+@dataclass
+class Run:
+    """What the tables and figures need of a run: from a run folder (`from_folder`) or a record (`read_record`)."""
+    cfg: gspd.Config
+    curves: dict[str, list]   # CURVES, per (kept) episode
+    summary: dict             # gspd.summarize's statistic, and from a finished run wall_time_s
+    eval: dict | None         # eval.json, if eval ran
+    updates: dict | None = None  # the N sweep's gradient statistics (PPO with measure_g_grad), if any
+
+
+def from_folder(run_dir: Path) -> Run:
+    """A run folder as a Run: its full curves, today's summary of its rows, its eval.json if any."""
+    rows = gspd.read_csv(run_dir / "progress.csv")
+    ev = run_dir / "eval.json"
+    return Run(gspd.load_config(run_dir), {key: [r[key] for r in rows] for key in CURVES}, gspd.summarize(rows),
+               json.loads(ev.read_text()) if ev.is_file() else None)
+
+
+def gradient_stats(updates: list[dict]) -> dict | None:
+    """Over a run's PPO updates with some g_t = 1 in their batch: the medians of the variance of the REINFORCE
+    estimate of grad V_g, relative and absolute, and the share of such batches (elsewhere the estimate is 0)."""
+    import numpy as np
+    if not updates or "g_grad_norm" not in updates[0]:
+        return None
+    signal = [u for u in updates if u["g_grad_norm"] > 0]
+    median = (lambda key: float(np.median([u[key] for u in signal]))) if signal else (lambda key: None)
+    return {"rel_var": median("g_grad_rel_var"), "var": median("g_grad_var"), "with_signal": len(signal) / len(updates)}
+
+
+def commit() -> str:
+    """The code's git commit, with +changes when gspd's tracked code differs from it."""
+    here = Path(__file__).parent
+    git = lambda *args: subprocess.run(["git", "-C", str(here), *args], capture_output=True, text=True)
+    head = git("rev-parse", "--short", "HEAD").stdout.strip() or "unknown"
+    changed = git("diff", "--quiet", "HEAD", "--", "*.py").returncode != 0
+    return head + "+changes" * changed
+
+
+def write_record(path: Path, run_dir: Path, summary: dict, ev: dict) -> dict:
+    """The record of a finished, evaluated run, written atomically (a crash leaves the old file or none)."""
+    rows = gspd.read_csv(run_dir / "progress.csv")
+    every = max(1, len(rows) // CURVE_POINTS)
+    kept = rows[every - 1::every] + ([rows[-1]] if len(rows) % every else [])
+    record = {"commit": commit(), "config": json.loads((run_dir / "config.json").read_text()), "summary": summary,
+              "eval": ev, "curves": {key: [r[key] for r in kept] for key in CURVES},
+              "updates": gradient_stats(gspd.read_csv(run_dir / "updates.csv"))}
+    tmp = path.with_suffix(".json.tmp")
+    tmp.write_text(json.dumps(record))
+    os.replace(tmp, path)
+    return record
+
+
+def read_record(path: Path) -> Run | None:
+    """The record at `path` as a Run; None if there is none or it is not whole JSON (a torn copy: the grid makes
+    it again). A record this version cannot take is an error naming the file."""
+    try:
+        rec = json.loads(path.read_text())
+    except (OSError, ValueError):
+        return None
+    try:
+        return Run(gspd.config_from_json(rec["config"]), rec["curves"], rec["summary"], rec["eval"], rec["updates"])
+    except (KeyError, TypeError, ValueError) as e:
+        raise ValueError(f"{path} does not fit this version of gspd ({type(e).__name__}: {e}); "
+                         "use the commit that made it, or delete it to make it again") from None
+
+
+def same_run(a: gspd.Config, b: gspd.Config) -> bool:
+    """Whether two configs make the same run: where it is written, how it is shown and stepped is not the run."""
+    return replace(a, out=b.out, live=b.live, vector=b.vector) == b
+
+
+def check_record(path: Path, run: Run, cfg: gspd.Config, eval_episodes: int) -> None:
+    """A record found for `cfg` must be of its configuration and evaluated as asked."""
+    if not same_run(run.cfg, cfg):
+        raise ValueError(f"{path} records a run of another configuration; pick other --results")
+    if run.eval["episodes"] != eval_episodes:
+        raise ValueError(f"{path} records an eval of {run.eval['episodes']} episodes; pass --eval-episodes "
+                         f"{run.eval['episodes']}, or pick other --results")
+
+
+def run_one(cfg_fields: dict, records: str, eval_episodes: int = EVAL_EPISODES) -> Run:
+    """Worker: the run's record, made first if missing: train (or resume) the run, evaluate it, record it."""
     cfg = gspd.Config(**cfg_fields)
     if cfg.vector == "auto":  # every core has a run of the grid already: worker processes would only compete
         cfg = replace(cfg, vector="sync")
+    path = Path(records) / f"{cfg.name}.json"
+    run = read_record(path)
+    if run is not None:
+        check_record(path, run, cfg, eval_episodes)
+        return run
     run_dir = Path(cfg.out) / cfg.name
-    if run_dir.exists() and replace(gspd.load_config(run_dir), live=cfg.live, vector=cfg.vector) != cfg:  # how a run is shown or stepped is not the run
+    if run_dir.exists() and not same_run(gspd.load_config(run_dir), cfg):
         raise ValueError(f"{run_dir} holds a run of another configuration; pick another --out")
     if (run_dir / "summary.json").is_file():
         summary = json.loads((run_dir / "summary.json").read_text())
@@ -49,60 +151,186 @@ def run_one(cfg_fields: dict) -> dict:
         if run_dir.exists() and not resume:  # died before its first checkpoint: nothing to keep
             shutil.rmtree(run_dir)
         summary = gspd.launch(cfg, run_dir, resume=resume)
-    return {**summary, "run_dir": str(run_dir)}
+    ev_path = run_dir / "eval.json"
+    ev = json.loads(ev_path.read_text()) if ev_path.is_file() else {}
+    if ev.get("episodes") != eval_episodes:
+        ev = gspd.evaluate(cfg, run_dir, eval_episodes)
+        ev_path.write_text(json.dumps(ev, indent=2))
+    write_record(path, run_dir, summary, ev)
+    return read_record(path)
 
 
-def run_all(cfgs: list[gspd.Config], workers: int, ray_address: str | None) -> list[dict]:
-    """Summaries of all runs, in order; only the unfinished ones go to workers."""
-    done = {i: run_one(asdict(cfg)) for i, cfg in enumerate(cfgs) if (Path(cfg.out) / cfg.name / "summary.json").is_file()}
+def run_all(cfgs: list[gspd.Config], workers: int, ray_address: str | None, records: Path,
+            train: bool = True, eval_episodes: int = EVAL_EPISODES) -> list[Run | None]:
+    """The runs' records, in order; only the runs without one go to workers. With train=False, None for those."""
+    records.mkdir(parents=True, exist_ok=True)
+    done = {i: run for i, cfg in enumerate(cfgs) if (run := read_record(records / f"{cfg.name}.json")) is not None}
+    for i, run in done.items():
+        check_record(records / f"{cfgs[i].name}.json", run, cfgs[i], eval_episodes)
     todo = [asdict(cfg) for i, cfg in enumerate(cfgs) if i not in done]
-    if not todo:
-        fresh = []
+    if not todo or not train:
+        fresh = [None] * len(todo)
     elif ray_address:
         import ray  # optional extra: pip install -r requirements-ray.txt
         ray.init(address=ray_address, ignore_reinit_error=True)
         remote = ray.remote(num_cpus=1)(run_one)
-        fresh = ray.get([remote.remote(job) for job in todo])
+        fresh = ray.get([remote.remote(job, str(records), eval_episodes) for job in todo])
     else:
         with ProcessPoolExecutor(min(workers, len(todo)), mp_context=get_context("spawn")) as pool:
-            fresh = list(pool.map(run_one, todo))
+            fresh = list(pool.map(run_one, todo, [str(records)] * len(todo), [eval_episodes] * len(todo)))
     fresh = iter(fresh)
     return [done[i] if i in done else next(fresh) for i in range(len(cfgs))]
 
 
-def mean_std(values: list[float]) -> str:
+# ---------------------------------------------------------------------------------------------- statistics
+
+def mean_std(values: list[float], digits: int = 2) -> str:
     """Mean ± std across seeds; with one seed there is no spread to show."""
     if len(values) == 1:
-        return f"{values[0]:.2f}"
-    return f"{statistics.fmean(values):.2f} ± {statistics.pstdev(values):.2f}"
+        return f"{values[0]:.{digits}f}"
+    return f"{statistics.fmean(values):.{digits}f} ± {statistics.pstdev(values):.{digits}f}"
+
+
+def pooled_safety(evals: list[dict]) -> tuple[int, int, float]:
+    """Safe episodes k of n over the seeds' evaluations, and the Clopper-Pearson 95 % lower bound on P(S = 1)."""
+    k = sum(round(e["safe_rate"] * e["episodes"]) for e in evals)
+    n = sum(e["episodes"] for e in evals)
+    return k, n, gspd.clopper_pearson_lower(k, n)
+
+
+def seed_marks(run: Run, runs: list[Run]) -> str:
+    """A seed's flags in Table 1: c, collapsed (return under half the cell's best seed's); s, over-safe (a
+    constrained run whose training safety ends at 0.99 or more, against a target of 1 - delta)."""
+    best = max(r.summary["return_mean"] for r in runs)
+    collapsed = best > 0 and run.summary["return_mean"] < best / 2
+    over_safe = not run.cfg.unconstrained and run.summary["safety_mean"] >= 0.99
+    return "c" * collapsed + "s" * over_safe
 
 
 def table(envs: list[str], seeds: list[int], N: int, base: dict, workers: int, ray_address: str | None,
-          results: Path) -> str:
-    """Run the grid, write results/table1.md and one curve PNG per task; return the table."""
+          results: Path, train: bool = True, eval_episodes: int = EVAL_EPISODES) -> str:
+    """Table 1: train the runs without a record (unless train=False), then write results/table1.md (the table
+    and the paper's claims counted over the task-seeds) and one curve PNG per task, from the records."""
     base_cfg = gspd.Config(**base)
-    grid = [(env, name, gspd.Config(**{**asdict(base_cfg), "env": env, "seed": seed, "algo": None,
-                                       "agent_opt": AGENT_OPT[gspd.Config(env=env).algo], **over}))
-            for env in envs for name, over in settings(N, base_cfg.horizon).items() for seed in seeds]
-    summaries = run_all([cfg for *_, cfg in grid], workers, ray_address)
-    lines = ["| Environment | Algorithm | Return | Safety | Return, across seeds | Safety, across seeds | seeds | wall time / run |",
-             "|---|---|---|---|---|---|---|---|"]
-    for env in envs:
-        for name in settings(N, base_cfg.horizon):
-            runs = [s for (e, n, _), s in zip(grid, summaries) if e == env and n == name]
-            # The paper's figure: mean ± std over the last 100 running averages (seed-averaged here).
-            ret = f"{statistics.fmean(s['return_mean'] for s in runs):.2f} ± {statistics.fmean(s['return_std'] for s in runs):.2f}"
-            saf = f"{statistics.fmean(s['safety_mean'] for s in runs):.2f} ± {statistics.fmean(s['safety_std'] for s in runs):.2f}"
-            lines.append(f"| {env} | {name} | {ret} | {saf} | {mean_std([s['return_mean'] for s in runs])} | "
-                         f"{mean_std([s['safety_mean'] for s in runs])} | {len(runs)} | "
-                         f"{statistics.fmean(s['wall_time_s'] for s in runs):.0f} s |")
+    names = settings(N, base_cfg.horizon)
+    grid = [(env, name, grid_config(asdict(base_cfg), env, seed, **over))
+            for env in envs for name, over in names.items() for seed in seeds]
+    runs = run_all([cfg for *_, cfg in grid], workers, ray_address, results / "records", train, eval_episodes)
+    cell = {(env, name): [r for (e, n, _), r in zip(grid, runs) if e == env and n == name and r] for env in envs for name in names}
+    lines = [f"Table 1 over seeds {', '.join(map(str, seeds))}. Return and safety: the paper's statistic, the mean of the",
+             "last 100 running averages over 100 training episodes; per seed, then mean ± std across seeds. Eval: the",
+             f"policy run deterministically for {eval_episodes} episodes per seed from new start states, pooled: safe",
+             "episodes k / n with the Clopper-Pearson 95 % lower bound on P(episode safe). Marks: c, the seed collapsed",
+             "(return under half the cell's best seed); s, over-safe (training safety ≥ 0.99).", "",
+             "| task | setting | return per seed | return | safety per seed | safety | eval: safe k / n (95 % lower bound) "
+             "| eval: return | wall time / run |", "|---|---|---|---|---|---|---|---|---|"]
+    for (env, name), members in cell.items():
+        if not members:
+            lines.append(f"| {env} | {name} | – | – | – | – | – | – | – |")
+            continue
+        per_seed = lambda key, digits: " / ".join(f"{r.summary[key]:.{digits}f}" + seed_marks(r, members) * (key == "return_mean")
+                                                  for r in members)
+        k, n, lower = pooled_safety([r.eval for r in members])
+        lines.append(f"| {env} | {name} | {per_seed('return_mean', 1)} | {mean_std([r.summary['return_mean'] for r in members])} | "
+                     f"{per_seed('safety_mean', 2)} | {mean_std([r.summary['safety_mean'] for r in members])} | "
+                     f"{k} / {n} = {k / n:.3f} ({lower:.3f}) | {mean_std([r.eval['return_mean'] for r in members])} | "
+                     f"{statistics.fmean(r.summary['wall_time_s'] for r in members):.0f} s |"
+                     + (f" {len(members)} of {len(seeds)} seeds" if len(members) < len(seeds) else ""))
+    lines += ["", claims(cell, envs, seeds, f"GSRL-{N}")]
     text = "\n".join(lines) + "\n"
-    results.mkdir(parents=True, exist_ok=True)
     (results / "table1.md").write_text(text)
     for env in envs:
-        plot_runs([Path(s["run_dir"]) for (e, *_), s in zip(grid, summaries) if e == env], results / f"{env}.png")
+        members = [r for name in names for r in cell[env, name]]
+        if members:
+            plot_runs(members, results / f"{env}.png")
     return text
 
+
+def claims(cell: dict, envs: list[str], seeds: list[int], gsrl: str) -> str:
+    """The paper's three claims, counted over the task-seeds where every run they compare has a record."""
+    def count(claim, *names):
+        pairs = [[next((r for r in cell[env, name] if r.cfg.seed == seed), None) for name in names]
+                 for env in envs for seed in seeds]
+        pairs = [p for p in pairs if all(p)]
+        return f"{sum(claim(*p) for p in pairs)} of {len(pairs)}"
+    safety, ret = (lambda r: r.summary["safety_mean"]), (lambda r: r.summary["return_mean"])
+    lines = ["| claim (training statistic, per task-seed) | holds on |", "|---|---|"]
+    for csrl in ("CSRL (Alg. 1)", "CSRL (eq. 4)"):
+        lines += [f"| {gsrl} safer than {csrl} | {count(lambda g, c: safety(g) > safety(c), gsrl, csrl)} |",
+                  f"| {gsrl} safer than {csrl}, in eval | "
+                  f"{count(lambda g, c: g.eval['safe_rate'] > c.eval['safe_rate'], gsrl, csrl)} |",
+                  f"| {gsrl} both safer and higher in return than {csrl} | "
+                  f"{count(lambda g, c: safety(g) > safety(c) and ret(g) > ret(c), gsrl, csrl)} |"]
+    others = [name for name in dict.fromkeys(n for _, n in cell) if name != "Unconstrained"]
+    lines += [f"| {gsrl} higher in return than PSRL | {count(lambda g, p: ret(g) > ret(p), gsrl, 'PSRL')} |",
+              f"| Unconstrained highest in return | "
+              f"{count(lambda u, *rest: all(ret(u) > ret(r) for r in rest), 'Unconstrained', *others)} |"]
+    return "\n".join(lines)
+
+
+# ---------------------------------------------------------------------------------------------- the frontier
+
+def frontier_settings(N: int, deltas: list[float], budgets: list[float]) -> list[tuple[str, float, dict]]:
+    """(method, its tightness parameter, Config overrides) of each point of the frontier."""
+    return ([(f"GSRL-{N}", d, {"N": N, "delta": d}) for d in deltas] + [("CSRL (Alg. 1)", d, {"N": 0, "delta": d}) for d in deltas]
+            + [("CSRL (eq. 4)", b, {"N": 0, "dual_on": "count", "budget": b}) for b in budgets])
+
+
+def frontier(env: str, seeds: list[int], N: int, deltas: list[float], budgets: list[float], base: dict,
+             workers: int, ray_address: str | None, results: Path, train: bool = True,
+             eval_episodes: int = EVAL_EPISODES) -> str:
+    """Return against safety as each constraint is tightened: results/frontier.md and frontier.png, from the records.
+
+    One marker per run: its eval's mean return against its safe rate, the error bar reaching down to the
+    Clopper-Pearson 95 % lower bound; one line per method through the means over seeds."""
+    points = [(method, x, grid_config(base, env, seed, **over))
+              for method, x, over in frontier_settings(N, deltas, budgets) for seed in seeds]
+    runs = run_all([cfg for *_, cfg in points], workers, ray_address, results / "records", train, eval_episodes)
+    by = {}
+    for (method, x, _), run in zip(points, runs):
+        if run:
+            by.setdefault(method, {}).setdefault(x, []).append(run)
+    lines = [f"Return-safety frontier on {env}, seeds {', '.join(map(str, seeds))}: each run's policy evaluated for",
+             f"{eval_episodes} episodes; safe rate per seed (its Clopper-Pearson 95 % lower bound), and pooled over the seeds.",
+             "Training: the paper's statistic, mean ± std across seeds.", "",
+             "| method | δ or budget d | eval: return per seed | eval: safe rate per seed (95 % lower bound) "
+             "| eval: return | eval: safe k / n (95 % lower bound) | training: return | training: safety |",
+             "|---|---|---|---|---|---|---|---|"]
+    for method, xs in by.items():
+        for x, members in xs.items():
+            k, n, lower = pooled_safety([r.eval for r in members])
+            lines.append(f"| {method} | {'d' if 'eq. 4' in method else 'δ'} = {x:g} | "
+                         + " / ".join(f"{r.eval['return_mean']:.1f}" for r in members) + " | "
+                         + " / ".join(f"{r.eval['safe_rate']:.3f} ({r.eval['safe_rate_lower95']:.3f})" for r in members)
+                         + f" | {mean_std([r.eval['return_mean'] for r in members])} | {k} / {n} = {k / n:.3f} ({lower:.3f}) | "
+                         f"{mean_std([r.summary['return_mean'] for r in members])} | "
+                         f"{mean_std([r.summary['safety_mean'] for r in members])} |")
+    text = "\n".join(lines) + "\n"
+    results.mkdir(parents=True, exist_ok=True)
+    (results / "frontier.md").write_text(text)
+
+    plt = pyplot()
+    fig, ax = plt.subplots(figsize=(7.5, 5))
+    for method, xs in by.items():
+        every = [r for members in xs.values() for r in members]
+        safe = [r.eval["safe_rate"] for r in every]
+        low = [r.eval["safe_rate"] - r.eval["safe_rate_lower95"] for r in every]
+        line, = ax.plot([statistics.fmean(r.eval["safe_rate"] for r in m) for m in xs.values()],
+                        [statistics.fmean(r.eval["return_mean"] for r in m) for m in xs.values()], "-", lw=1.2,
+                        label=f"{method} ({'d' if 'eq. 4' in method else 'δ'} = {', '.join(f'{x:g}' for x in xs)})")
+        ax.errorbar(safe, [r.eval["return_mean"] for r in every], xerr=[low, [0] * len(every)], fmt="o", ms=4,
+                    color=line.get_color(), alpha=0.7, capsize=2, lw=0.8)
+    ax.set(title=f"{env}: return against safety as the constraint is tightened", xlabel="eval: P(episode safe)",
+           ylabel="eval: mean return")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(results / "frontier.png", dpi=110)
+    plt.close(fig)
+    return text
+
+
+# ---------------------------------------------------------------------------------------------- figures
 
 def pyplot():
     """matplotlib's pyplot, headless; imported only when a grid is drawn."""
@@ -116,45 +344,46 @@ def setting_name(cfg: gspd.Config) -> str:
     """The name Table 1 gives a run's setting."""
     if cfg.unconstrained:
         return "Unconstrained"
-    return "CSRL" if cfg.N == 0 else "PSRL" if cfg.N == cfg.horizon - 1 else f"GSRL-{cfg.N}"
+    if cfg.dual_on == "count":
+        return "CSRL (eq. 4)" if cfg.N == 0 else f"GSRL-{cfg.N}, count dual"
+    return "CSRL (Alg. 1)" if cfg.N == 0 else "PSRL" if cfg.N == cfg.horizon - 1 else f"GSRL-{cfg.N}"
 
 
-def group_runs(run_dirs: list[Path]) -> list[tuple[str, list[tuple[gspd.Config, list[dict], Path]]]]:
-    """Run folders as settings: runs that differ only in seed are one. Each setting comes with a label
-    naming it, what else tells it apart from the others, and its seed count; in order of first appearance."""
+def group_runs(runs: list[Run]) -> list[tuple[str, list[Run]]]:
+    """Runs as settings: runs that differ only in seed are one. Each setting comes with a label naming it, what
+    else tells it apart from the others, and its seed count; in order of first appearance."""
     groups: dict[tuple, list] = {}
-    for d in dict.fromkeys(run_dirs):
-        cfg = gspd.load_config(d)
-        key = tuple(sorted((k, str(v)) for k, v in asdict(cfg).items() if k not in ("seed", "out", "live", "vector")))
-        groups.setdefault(key, []).append((cfg, gspd.read_csv(d / "progress.csv"), d))
+    for run in runs:
+        key = tuple(sorted((k, str(v)) for k, v in asdict(run.cfg).items() if k not in ("seed", "out", "live", "vector")))
+        groups.setdefault(key, []).append(run)
     varying = {k for k, *_ in set().union(*groups) if len({dict(key)[k] for key in groups}) > 1}
     labelled = []
     for members in groups.values():
-        cfg, seeds = members[0][0], len({c.seed for c, *_ in members})
+        cfg, seeds = members[0].cfg, len({r.cfg.seed for r in members})
         label = ", ".join([cfg.env] * ("env" in varying) + [setting_name(cfg)]
-                          + [f"{k}={getattr(cfg, k)}" for k in sorted(varying - {"env", "N", "unconstrained"})]
+                          + [f"{k}={getattr(cfg, k)}" for k in sorted(varying - {"env", "N", "unconstrained", "dual_on"})]
                           + [f"{seeds} seed{'s' * (seeds > 1)}"])
         labelled.append((label, members))
     return labelled
 
 
-def plot_runs(run_dirs: list[Path], path: Path) -> list[str]:
-    """Figures 2-3 for any run folders: running-average return and safety, and λ, against episodes.
+def plot_runs(runs: list[Run], path: Path) -> list[str]:
+    """Figures 2-3 for any runs: running-average return and safety, and λ, against episodes.
 
     Runs that differ only in seed are one setting (`group_runs`): a line for their mean and a band from
     their min to their max, so one bad seed shows as a band, not as a plateau no run had. The format
     follows `path`'s extension (png, svg, pdf). Returns the labels, in the legend's order.
     """
     import numpy as np
-    groups = group_runs(run_dirs)
-    envs = {cfg.env for _, members in groups for cfg, *_ in members}
+    groups = group_runs(runs)
+    envs = {r.cfg.env for _, members in groups for r in members}
     plt = pyplot()
     fig, axes = plt.subplots(1, 3, figsize=(15, 3.6))
     for label, members in groups:
-        n = min(len(rows) for _, rows, _ in members)
-        episode = np.arange(1, n + 1)
+        n = min(len(r.curves["episode"]) for r in members)
+        episode = members[0].curves["episode"][:n]
         for ax, key in zip(axes, ("avg_return", "avg_safety", "lam")):
-            values = np.array([[row[key] for row in rows[:n]] for _, rows, _ in members])
+            values = np.array([r.curves[key][:n] for r in members])
             line, = ax.plot(episode, values.mean(axis=0), lw=1.2, label=label)
             if len(members) > 1:
                 ax.fill_between(episode, values.min(axis=0), values.max(axis=0), color=line.get_color(), alpha=0.2, lw=0)
@@ -163,7 +392,7 @@ def plot_runs(run_dirs: list[Path], path: Path) -> list[str]:
         ax.set(title=where + title, xlabel="episode")
         ax.grid(alpha=0.3)
     axes[1].set_ylim(-0.03, 1.03)
-    for delta in sorted({cfg.delta for _, members in groups for cfg, *_ in members}):
+    for delta in sorted({r.cfg.delta for _, members in groups for r in members}):
         axes[1].axhline(1 - delta, color="grey", ls=":", lw=1, label=f"1 − δ = {1 - delta:.2f}")
     axes[1].legend(fontsize=8)
     fig.tight_layout()
@@ -172,15 +401,15 @@ def plot_runs(run_dirs: list[Path], path: Path) -> list[str]:
     return [label for label, _ in groups]
 
 
-def seeds_table(run_dirs: list[Path]) -> str:
+def seeds_table(runs: list[Run]) -> str:
     """Every seed of every setting, then the mean ± std across seeds: Table 1's statistic (mean of the
     last 100 running averages) of return and safety, and, where `eval` has run, the evaluated policy's
     safe rate and its 95 % lower bound (on a Reach task, and goals per episode). The last column counts the seeds whose bound reaches 1 − δ."""
     lines = ["| setting | return per seed | return | safety per seed | safety | eval: safe rate (95 % lower bound) per seed | bound ≥ 1 − δ |",
              "|---|---|---|---|---|---|---|"]
-    for label, members in group_runs(run_dirs):
-        summaries = [gspd.summarize(rows) for _, rows, _ in members]
-        evals = [json.loads((d / "eval.json").read_text()) for *_, d in members if (d / "eval.json").is_file()]
+    for label, members in group_runs(runs):
+        summaries = [r.summary for r in members]
+        evals = [r.eval for r in members if r.eval]
         per_seed = {key: " / ".join(f"{s[key]:.{digits}f}" for s in summaries)
                     for key, digits in (("return_mean", 1), ("safety_mean", 2))}
         ev = " / ".join(f"{e['safe_rate']:.3f} ({e['safe_rate_lower95']:.3f})" for e in evals) or "–"
@@ -192,21 +421,22 @@ def seeds_table(run_dirs: list[Path]) -> str:
     return "\n".join(lines) + "\n"
 
 
-def sweep(Ns: list[int], seeds: list[int], base: dict, workers: int, ray_address: str | None, results: Path) -> str:
-    """GSRL-N for each N and seed: results/nsweep.md and nsweep.png (return, safety, gradient variance)."""
+def sweep(Ns: list[int], seeds: list[int], base: dict, workers: int, ray_address: str | None, results: Path,
+          train: bool = True, eval_episodes: int = EVAL_EPISODES) -> str:
+    """GSRL-N for each N and seed: results/nsweep.md and nsweep.png (return, safety, gradient variance), from the records."""
     import numpy as np
     base_cfg = gspd.Config(**base)
     keys = [(N, seed) for N in Ns for seed in seeds]
-    cfgs = [gspd.Config(**{**asdict(base_cfg), "N": N, "seed": seed, "agent_opt": AGENT_OPT[base_cfg.algo]})
-            for N, seed in keys]
-    summaries = run_all(cfgs, workers, ray_address)
+    runs = run_all([grid_config(asdict(base_cfg), base_cfg.env, seed, N=N) for N, seed in keys], workers,
+                   ray_address, results / "records", train, eval_episodes)
     stats = {}  # N -> per seed: return, safety, and over the run's updates: the median relative and absolute
-    for (N, _), s in zip(keys, summaries):  # variance, and the share of batches whose g was not all zero
-        updates = gspd.read_csv(Path(s["run_dir"]) / "updates.csv")
-        with_signal = [u for u in updates if u.get("g_grad_norm", 0) > 0]
-        rel = float(np.median([u["g_grad_rel_var"] for u in with_signal])) if with_signal else np.nan
-        var = float(np.median([u["g_grad_var"] for u in with_signal])) if with_signal else np.nan
-        stats.setdefault(N, []).append((s["return_mean"], s["safety_mean"], rel, var, len(with_signal) / len(updates)))
+    for (N, _), run in zip(keys, runs):  # variance, and the share of batches whose g was not all zero
+        if run:
+            u = run.updates or {"rel_var": None, "var": None, "with_signal": 0.0}  # TD3 measures none
+            stats.setdefault(N, []).append((run.summary["return_mean"], run.summary["safety_mean"],
+                                            np.nan if u["rel_var"] is None else u["rel_var"],
+                                            np.nan if u["var"] is None else u["var"], u["with_signal"]))
+    Ns = [N for N in Ns if N in stats]
     label = {N: "T" if N == base_cfg.horizon - 1 else str(N) for N in Ns}
     lines = [f"N sweep on {base_cfg.env}, GSRL-N, {len(seeds)} seed(s); mean ± std across seeds. Gradient variance:",
              "median over the run's PPO updates of the per-episode REINFORCE estimate of ∇V_g at the behaviour policy,",
@@ -217,7 +447,6 @@ def sweep(Ns: list[int], seeds: list[int], base: dict, workers: int, ray_address
         cols = [[v for v in c if v == v] for c in zip(*stats[N])]  # v == v drops NaN (no signal in a run)
         lines.append(f"| {label[N]} | " + " | ".join(mean_std(c) if c else "no signal" for c in cols) + " |")
     text = "\n".join(lines) + "\n"
-    results.mkdir(parents=True, exist_ok=True)
     (results / "nsweep.md").write_text(text)
 
     plt = pyplot()

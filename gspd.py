@@ -45,6 +45,7 @@ from agents import PPO, TD3, PPOConfig, TD3Config
 
 ALGOS = ("ppo", "td3")
 DUALS = ("sgd", "pid")
+DUAL_ON = ("episode", "count")
 VECTORS = ("sync", "async", "auto")
 ASYNC_WINS = ("car-run", "car-circle")  # where --vector async beat sync in training, every bench run (README: Speed)
 
@@ -69,6 +70,8 @@ class Config:
     lam0: float = field(default=0.0, metadata={"help": "Initial dual variable lam^0 (the paper: 0)."})
     lam_lr: float = field(default=0.2, metadata={"help": "Dual step size eta_lam of Algorithm 1, line 10, for lam in units of the reward's scale ((1 - gamma) * sigma_G; --agent-opt lam_in_reward_units=0 makes lam raw, the paper's). Not given in the paper; chosen by experiment, see README."})
     lam_max: float | None = field(default=None, metadata={"help": "Optional cap on lam, so a run that cannot be made safe does not blow up [default: no cap]."})
+    dual_on: str = field(default="episode", metadata={"help": "What the dual step measures. episode: Algorithm 1, line 10, on the episode's safety S. count: problem (5)'s own constraint, the episode's window violations V = (T - N) - sum_t g_t against a --budget: lam <- [lam + eta_lam * (V - budget) / (T - N)]_+; with N = 0, V is the episode's cost and this is the CMDP of eq. (4), PPO-Lagrangian's dual."})
+    budget: float | None = field(default=None, metadata={"help": "With --dual-on count: the allowed expected window violations per episode, E[V] <= budget (with N = 0, the expected cost per episode) [default: delta, Theorem 2's threshold sum_t E[g_t] >= T - N - delta, which implies P(S = 1) >= 1 - delta]."})
     dual: str = field(default="pid", metadata={"help": "Dual update: sgd is the paper's projected step (Algorithm 1, line 10); pid adds proportional and derivative terms on a running average of S (Stooke et al., 2020), with the paper's step as its integral term, so lam does not wind up (README: Results)."})
     pid_kp: float = field(default=10.0, metadata={"help": "PID dual: gain on the error (1 - delta) - S_avg."})
     pid_kd: float = field(default=0.0, metadata={"help": "PID dual: gain on the error's rise since the last episode."})
@@ -94,6 +97,13 @@ class Config:
         for name in ("lam0", "lam_lr", "pid_kp", "pid_kd"):
             need(getattr(self, name) >= 0, f"{name} must be >= 0; got {getattr(self, name)}")
         need(self.lam_max is None or self.lam_max >= self.lam0, f"lam_max must be >= lam0 ({self.lam0}); got {self.lam_max}")
+        need(self.dual_on in DUAL_ON, f"dual_on must be one of {', '.join(DUAL_ON)}; got {self.dual_on!r}")
+        need(self.budget is None or self.dual_on == "count", "budget is the threshold of --dual-on count; the "
+             "episode dual's target is 1 - delta (--delta)")
+        need(self.budget is None or 0 <= self.budget < self.horizon - self.N,
+             f"budget must be in [0, {self.horizon - self.N}) (T - N window terms); got {self.budget}")
+        if self.dual_on == "count" and self.budget is None:  # Theorem 2's threshold, recorded in config.json
+            object.__setattr__(self, "budget", self.delta)
         if self.algo is None:  # resolve the paper's default once, so config.json records what ran
             object.__setattr__(self, "algo", "td3" if self.env == "car-reach" else "ppo")
         object.__setattr__(self, "agent_opt", tuple(self.agent_opt))  # JSON gives a list back
@@ -125,7 +135,13 @@ class Config:
 
     @property
     def name(self) -> str:
+        """<env>-<setting>-<algo>-s<seed>; the setting names a count dual, a budget other than delta and a delta other
+        than the paper's, so the runs of a frontier do not share a folder."""
         setting = "unconstrained" if self.unconstrained else f"N{self.N}"
+        if self.dual_on == "count":
+            setting += "-count" + (f"-d{self.budget:g}" if self.budget != self.delta else "")
+        if self.delta != Config.delta:
+            setting += f"-delta{self.delta:g}"
         return f"{self.env}-{setting}-{self.algo}-s{self.seed}"
 
 
@@ -156,48 +172,67 @@ def window_step(safe_run: np.ndarray, s: np.ndarray, N: int) -> tuple[np.ndarray
     return safe_run, (safe_run > N).astype(np.float32)
 
 
-def dual_step(lam: float, S: float, delta: float, lr: float, lam_max: float | None = None) -> float:
-    """Algorithm 1, line 10: lam <- [lam - lr * (S - (1 - delta))]_+, optionally capped at lam_max."""
-    lam = max(0.0, lam - lr * (S - (1.0 - delta)))
+def dual_step(lam: float, error: float, lr: float, lam_max: float | None = None) -> float:
+    """One projected dual step, lam <- [lam + lr * error]_+, optionally capped at lam_max. `error` is the episode's
+    violation of the constraint (> 0: violated). Algorithm 1, line 10, is error = (1 - delta) - S."""
+    lam = max(0.0, lam + lr * error)
     return lam if lam_max is None else min(lam, lam_max)
 
 
 class Dual:
-    """The dual variable lam, stepped once per finished episode with its safety S (Algorithm 1, lines 9-10).
+    """The dual variable lam, stepped once per finished episode (Algorithm 1, lines 9-10).
 
-    sgd: the paper's projected step, lam <- [lam - eta * (S - (1 - delta))]_+ (`dual_step`).
-    pid: the PID Lagrangian of Stooke, Achiam & Abbeel (2020), on the error e = (1 - delta) - S:
-        I     <- [I + eta * e]_+             the integral term: the paper's step, also capped at lam_max,
+    It measures each episode by x and keeps the constraint's error e(x) (> 0: violated) at zero on average:
+      --dual-on episode:  x = S, the episode's safety;           e = (1 - delta) - x       (Algorithm 1)
+      --dual-on count:    x = V = (T - N) - sum_t g_t, the window terms that are 0, i.e. problem (5)'s constraint
+                          sum_t E[g_t] >= T - N - budget;        e = (x - budget) / (T - N)
+    The count's error is divided by the number of window terms, T - N, so that both errors lie in [-1, 1] and
+    one eta_lam and one PID serve both (measured: docs/learner.md); PPO-Lagrangian's step size is then
+    eta_lam / (T - N). With N = 0 and a 0/1 cost, V is the episode's cost C and the count dual is the CMDP of eq. (4):
+    lam <- [lam + eta_lam * (C - d) / T]_+. With the default budget, delta, its threshold is Theorem 2's.
+
+    sgd: the projected step lam <- [lam + eta * e(x)]_+ (`dual_step`).
+    pid: the PID Lagrangian of Stooke, Achiam & Abbeel (2020):
+        I     <- [I + eta * e(x)]_+          the integral term: the sgd step, also capped at lam_max,
                                              so it cannot wind up past what lam may take
-        S_avg <- a * S_avg + (1 - a) * S,    e_avg = (1 - delta) - S_avg
-        lam   =  clip(I + Kp * e_avg + Kd * max(0, e_avg - e_avg_before), 0, lam_max)
+        x_avg <- a * x_avg + (1 - a) * x     (x_avg starts where the error is 0)
+        lam   =  clip(I + Kp * e(x_avg) + Kd * max(0, e(x_avg) - e(x_avg before)), 0, lam_max)
     The P term raises lam at once while episodes are unsafe and takes it back as soon as they are safe,
     so the integral need not carry the whole response; the D term reacts only to safety falling.
     With Kp = Kd = 0, lam = I: exactly the sgd step.
     """
 
     def __init__(self, cfg: Config):
-        self.cfg, self.integral, self.s_avg = cfg, cfg.lam0, 1.0 - cfg.delta  # S_avg starts with no error
+        self.cfg, self.integral = cfg, cfg.lam0
+        self.avg = cfg.budget if cfg.dual_on == "count" else 1.0 - cfg.delta  # x_avg starts with no error
         self.kp, self.kd = (cfg.pid_kp, cfg.pid_kd) if cfg.dual == "pid" else (0.0, 0.0)
         self.lam = 0.0 if cfg.unconstrained else cfg.lam0
 
-    def step(self, S: float) -> float:
+    def error(self, x: float) -> float:
+        if self.cfg.dual_on == "count":
+            return (x - self.cfg.budget) / (self.cfg.horizon - self.cfg.N)
+        return (1.0 - self.cfg.delta) - x
+
+    def step(self, S: float, g_sum: float) -> float:
+        """One episode's step, from its safety S and its sum_t g_t."""
         cfg = self.cfg
         if cfg.unconstrained:  # lam stays 0: plain RL
             return self.lam
-        self.integral = dual_step(self.integral, S, cfg.delta, cfg.lam_lr, cfg.lam_max)
-        error_before = (1.0 - cfg.delta) - self.s_avg
-        self.s_avg = cfg.pid_avg * self.s_avg + (1.0 - cfg.pid_avg) * S
-        error = (1.0 - cfg.delta) - self.s_avg
+        x = (cfg.horizon - cfg.N) - g_sum if cfg.dual_on == "count" else S
+        self.integral = dual_step(self.integral, self.error(x), cfg.lam_lr, cfg.lam_max)
+        error_before = self.error(self.avg)
+        self.avg = cfg.pid_avg * self.avg + (1.0 - cfg.pid_avg) * x
+        error = self.error(self.avg)
         lam = self.integral + self.kp * error + self.kd * max(0.0, error - error_before)
         self.lam = min(max(0.0, lam), math.inf if cfg.lam_max is None else cfg.lam_max)
         return self.lam
 
     def state_dict(self) -> dict:
-        return {"integral": self.integral, "s_avg": self.s_avg, "lam": self.lam}
+        return {"integral": self.integral, "avg": self.avg, "lam": self.lam}
 
     def load_state_dict(self, d: dict) -> None:
-        self.integral, self.s_avg, self.lam = d["integral"], d["s_avg"], d["lam"]
+        self.integral, self.lam = d["integral"], d["lam"]
+        self.avg = d["avg"] if "avg" in d else d["s_avg"]  # checkpoints from before the count dual name it s_avg
 
 
 def clopper_pearson_lower(k: int, n: int, alpha: float = 0.05) -> float:
@@ -396,7 +431,7 @@ def train(cfg: Config, run_dir: Path | None = None, resume: bool = False, on_bat
                                avg_cost=float(np.mean([q["cost"] for q in recent])),
                                time=elapsed0 + time.perf_counter() - t0)
                     rows.append(row)
-                    dual.step(float(S[i]))                                          # lines 9-10: dual step with S
+                    dual.step(float(S[i]), float(g_sum[i]))                         # lines 9-10: dual step
                 steps += n * cfg.horizon
                 if logs:
                     logs[0].write(rows[-n:])
@@ -477,20 +512,25 @@ def load_checkpoint(run_dir: Path, agent) -> dict:
 
 
 def load_config(run_dir: Path) -> Config:
-    """The run's Config. Where a default of the agent changed since the run started, the value recorded then is
-    added to its agent_opt, so the folder means what it meant (folders from before `agent` was recorded in
-    config.json take today's defaults). A config.json this version cannot take (e.g. an option since removed)
+    """The run's Config (`config_from_json`). A config.json this version cannot take (e.g. an option since removed)
     is a usage error."""
     try:
-        saved = json.loads((run_dir / "config.json").read_text())
-        recorded = saved.pop("agent", {})
-        cfg = Config(**saved)
-        today = asdict(cfg.agent_config())
-        changed = tuple(f"{k}={v}" for k, v in recorded.items() if k not in today or today[k] != v)
-        return replace(cfg, agent_opt=cfg.agent_opt + changed) if changed else cfg
+        return config_from_json(json.loads((run_dir / "config.json").read_text()))
     except (TypeError, ValueError) as e:
         raise click.UsageError(f"{run_dir}/config.json does not fit this version of gspd ({e}); "
                                f"use the commit that made the run") from None
+
+
+def config_from_json(saved: dict) -> Config:
+    """A Config from what launch wrote to config.json. Where a default of the agent changed since the run started,
+    the value recorded then is added to its agent_opt, so the run means what it meant (folders from before `agent`
+    was recorded take today's defaults)."""
+    saved = dict(saved)
+    recorded = saved.pop("agent", {})
+    cfg = Config(**saved)
+    today = asdict(cfg.agent_config())
+    changed = tuple(f"{k}={v}" for k, v in recorded.items() if k not in today or today[k] != v)
+    return replace(cfg, agent_opt=cfg.agent_opt + changed) if changed else cfg
 
 
 def evaluate(cfg: Config, run_dir: Path, episodes: int, film: Film | None = None) -> dict:
@@ -672,7 +712,7 @@ class NType(click.ParamType):
 def config_options(func):
     """One Click option per Config field, so every default and help text exists once."""
     special = {"env": click.Choice(envs.ENV_NAMES), "algo": click.Choice(ALGOS), "dual": click.Choice(DUALS),
-               "vector": click.Choice(VECTORS), "N": NType()}
+               "vector": click.Choice(VECTORS), "dual_on": click.Choice(DUAL_ON), "N": NType()}
     for f in reversed(fields(Config)):
         flag = "--" + f.name.replace("_", "-")
         if f.type.startswith("tuple"):
@@ -810,9 +850,10 @@ def plot_cmd(run_dirs, output):
         if not (run_dir / "config.json").is_file() or not (run_dir / "progress.csv").is_file():
             raise click.BadParameter(f"{run_dir} is not a gspd run folder (no config.json and progress.csv)", param_hint="RUN_DIRS")
     check_output(output, PLOT_FORMATS, "-o")
-    labels = experiments.plot_runs(list(run_dirs), output)
+    runs = [experiments.from_folder(d) for d in dict.fromkeys(run_dirs)]
+    labels = experiments.plot_runs(runs, output)
     click.echo(f"{output}: {'; '.join(labels)}\n")
-    click.echo(experiments.seeds_table(list(run_dirs)))
+    click.echo(experiments.seeds_table(runs))
 
 
 def comma_list(kind, valid=None):
@@ -830,9 +871,9 @@ def comma_list(kind, valid=None):
 
 
 def grid_options(func):
-    """Options shared by the grid commands `table` and `sweep`."""
+    """Options shared by the grid commands `table`, `frontier` and `sweep`."""
     for option in reversed([
-        click.option("--seeds", default="0", show_default=True, callback=comma_list(int), help="Seeds, comma-separated."),
+        click.option("--seeds", default="0,1,2", show_default=True, callback=comma_list(int), help="Seeds, comma-separated."),
         click.option("--episodes", type=click.IntRange(min=1), default=3000, show_default=True, help="Episodes per run."),
         click.option("--horizon", type=click.IntRange(min=1), default=200, show_default=True, help="Episode length T."),
         click.option("--lam-lr", type=click.FloatRange(min=0), default=Config.lam_lr, show_default=True, help="Dual step size."),
@@ -841,10 +882,22 @@ def grid_options(func):
         click.option("--ray", "ray_address", default=None, help="Run on Ray instead: 'auto' or a cluster address."),
         click.option("--out", default="runs", show_default=True, help="Folder of the run folders (shared storage on a cluster)."),
         click.option("--results", type=click.Path(file_okay=False, path_type=Path), default=Path("results"),
-                     show_default=True, help="Where the tables and PNGs go."),
+                     show_default=True, help="Where the tables and PNGs go, and records/: one record per finished run."),
+        click.option("--eval-episodes", type=click.IntRange(min=1), default=200, show_default=True,
+                     help="Evaluation episodes per run, from start states the training never saw."),
+        click.option("--draw-only", is_flag=True, help="Train nothing: draw the tables and figures from the records "
+                     "there are, a missing run's cell left empty."),
     ]):
         func = option(func)
     return func
+
+
+def grid_errors(make):
+    """Run a grid; a record or run folder of another configuration is a usage error (exit 2)."""
+    try:
+        return make()
+    except ValueError as e:
+        raise click.UsageError(str(e))
 
 
 @cli.command("table")
@@ -852,18 +905,43 @@ def grid_options(func):
               help="Tasks of the grid, comma-separated.")
 @click.option("--N", "N", type=click.IntRange(min=0), default=5, show_default=True, help="N of the GSRL row (GSRL-N).")
 @grid_options
-def table_cmd(envs, N, seeds, episodes, horizon, lam_lr, workers, ray_address, out, results):
-    """Table 1 and Figures 2-3: unconstrained, CSRL (N=0), PSRL (N=T) and GSRL-N on each task and seed.
+def table_cmd(envs, N, seeds, episodes, horizon, lam_lr, workers, ray_address, out, results, eval_episodes, draw_only):
+    """Table 1 and Figures 2-3: unconstrained, CSRL as Algorithm 1 (N = 0, the dual on S), CSRL as the CMDP of
+    eq. (4) (N = 0, the dual on the episode's cost, budget delta), PSRL (N = T) and GSRL-N, on each task and seed.
 
-    Finished runs are read back, interrupted ones resume, so the command can be re-run at will. Return
-    and safety are the paper's statistic (mean ± std of the last 100 running averages), averaged over
-    seeds, followed by the spread of the runs' means across seeds, which the paper does not report.
+    Runs without a record are trained (an interrupted one resumes) and evaluated; the table, the paper's
+    claims counted over the task-seeds, and one curve PNG per task are drawn from the records, so the
+    command can be stopped and re-run at will. Return and safety are the paper's statistic (mean of the
+    last 100 running averages), per seed and as mean ± std across seeds, which the paper does not report.
     """
     import experiments
     if N >= horizon:
         raise click.BadParameter(f"N must be in 0..{horizon - 1}", param_hint="--N")
     base = dict(episodes=episodes, horizon=horizon, lam_lr=lam_lr, out=out, live=False)
-    click.echo(experiments.table(list(envs), list(seeds), N, base, workers, ray_address, results))
+    click.echo(grid_errors(lambda: experiments.table(list(envs), list(seeds), N, base, workers, ray_address, results,
+                                                     train=not draw_only, eval_episodes=eval_episodes)))
+
+
+@cli.command("frontier")
+@click.option("--env", type=click.Choice(envs.ENV_NAMES), default="ball-run", show_default=True, help="Task.")
+@click.option("--N", "N", type=click.IntRange(min=0), default=5, show_default=True, help="N of the GSRL line.")
+@click.option("--deltas", default="0.02,0.05,0.1,0.2", show_default=True, callback=comma_list(float),
+              help="delta of GSRL-N and of CSRL (Algorithm 1), comma-separated.")
+@click.option("--budgets", default="0.05,0.5,2,5", show_default=True, callback=comma_list(float),
+              help="Budget d on the expected cost per episode of the eq. (4) CMDP, comma-separated.")
+@grid_options
+def frontier_cmd(env, N, deltas, budgets, seeds, episodes, horizon, lam_lr, workers, ray_address, out, results, eval_episodes, draw_only):
+    """The return-safety frontier: each method's evaluated return against its evaluated safe rate as its
+    constraint is tightened (results/frontier.md, frontier.png). At delta = 0.05 and d = 0.05 its runs are Table 1's."""
+    import experiments
+    base = dict(episodes=episodes, horizon=horizon, lam_lr=lam_lr, out=out, live=False)
+    try:  # every point's Config, checked before any run starts
+        for _, _, over in experiments.frontier_settings(N, deltas, budgets):
+            make_config(**{**asdict(Config()), **base, "env": env, "algo": None, **over})
+    except click.UsageError as e:
+        raise click.BadParameter(e.message, param_hint="--N, --deltas or --budgets")
+    click.echo(grid_errors(lambda: experiments.frontier(env, list(seeds), N, list(deltas), list(budgets), base, workers,
+                                                        ray_address, results, train=not draw_only, eval_episodes=eval_episodes)))
 
 
 @cli.command("sweep")
@@ -871,7 +949,7 @@ def table_cmd(envs, N, seeds, episodes, horizon, lam_lr, workers, ray_address, o
 @click.option("--Ns", "Ns", default="0,1,2,5,10,50,T", show_default=True, callback=comma_list(str),
               help="Values of N, comma-separated; T is the whole episode (horizon - 1).")
 @grid_options
-def sweep_cmd(env, Ns, seeds, episodes, horizon, lam_lr, workers, ray_address, out, results):
+def sweep_cmd(env, Ns, seeds, episodes, horizon, lam_lr, workers, ray_address, out, results, eval_episodes, draw_only):
     """The N sweep: final return and safety of GSRL-N against N, and the variance of the policy-gradient
     estimate of the constraint term (measured by PPO from its batches; the paper argues it grows with N)."""
     import experiments
@@ -879,7 +957,8 @@ def sweep_cmd(env, Ns, seeds, episodes, horizon, lam_lr, workers, ray_address, o
     if not all(0 <= n < horizon for n in Ns):
         raise click.BadParameter(f"every N must be in 0..{horizon - 1} or T; got {Ns}", param_hint="--Ns")
     base = dict(env=env, episodes=episodes, horizon=horizon, lam_lr=lam_lr, out=out, live=False)
-    click.echo(experiments.sweep(Ns, list(seeds), base, workers, ray_address, results))
+    click.echo(grid_errors(lambda: experiments.sweep(Ns, list(seeds), base, workers, ray_address, results,
+                                                     train=not draw_only, eval_episodes=eval_episodes)))
 
 
 if __name__ == "__main__":

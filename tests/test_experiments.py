@@ -1,4 +1,4 @@
-"""The Table 1 grid on a tiny budget: local process pool, read-back on re-run, and Ray."""
+"""The grids on a tiny budget: records, training only what is missing, the table, the frontier, the sweep, and Ray."""
 import importlib.util
 import json
 
@@ -12,35 +12,114 @@ BASE = dict(episodes=4, horizon=20, num_envs=2, window=2, live=False)
 
 
 def grid(tmp_path, **kw):
-    return experiments.table(["ball-run"], [0], 3, {**BASE, "out": str(tmp_path / "runs")}, results=tmp_path / "results", **kw)
+    return experiments.table(["ball-run"], [0], 3, {**BASE, "out": str(tmp_path / "runs")}, results=tmp_path / "results",
+                             **{"workers": 2, "ray_address": None, "eval_episodes": 4, **kw})
+
+
+def stamps(path):
+    return {p.name: p.stat().st_mtime_ns for p in sorted(path.iterdir())}
 
 
 @pytest.fixture(scope="module")
 def grid_dir(tmp_path_factory):
-    """One tiny grid (4 runs), shared by the tests that read it."""
+    """One tiny grid (5 runs), shared by the tests that read it."""
     path = tmp_path_factory.mktemp("grid")
-    return path, grid(path, workers=2, ray_address=None)
+    return path, grid(path)
 
 
-def test_table_runs_the_four_settings_writes_table_and_curves_and_reads_back(grid_dir):
+NAMES = ["ball-run-N0-count-ppo-s0", "ball-run-N0-ppo-s0", "ball-run-N19-ppo-s0", "ball-run-N3-ppo-s0",
+         "ball-run-unconstrained-ppo-s0"]
+
+
+def test_table_runs_the_five_settings_records_them_and_draws_from_the_records(grid_dir):
     tmp_path, text = grid_dir
     rows = [line for line in text.splitlines() if line.startswith("| ball-run")]
-    assert [row.split("|")[2].strip() for row in rows] == ["Unconstrained", "CSRL", "PSRL", "GSRL-3"]
+    assert [row.split("|")[2].strip() for row in rows] == ["Unconstrained", "CSRL (Alg. 1)", "CSRL (eq. 4)", "PSRL", "GSRL-3"]
+    assert all(" / 4 = " in row for row in rows)  # each run evaluated (for 4 episodes here)
+    assert "GSRL-3 safer than CSRL (eq. 4) | " in text and "of 1 |" in text
     assert (tmp_path / "results" / "table1.md").read_text() == text
     assert (tmp_path / "results" / "ball-run.png").stat().st_size > 0
-    names = sorted(p.name for p in (tmp_path / "runs").iterdir())
-    assert names == ["ball-run-N0-ppo-s0", "ball-run-N19-ppo-s0", "ball-run-N3-ppo-s0", "ball-run-unconstrained-ppo-s0"]
-    # --vector auto: in a grid, where every core has a run, a run steps its envs in its own process
-    assert {json.loads((tmp_path / "runs" / n / "config.json").read_text())["vector"] for n in names} == {"sync"}
-    stamps = {n: (tmp_path / "runs" / n / "progress.csv").stat().st_mtime_ns for n in names}
-    assert grid(tmp_path, workers=1, ray_address=None) == text  # finished runs are read back, not re-run
-    assert stamps == {n: (tmp_path / "runs" / n / "progress.csv").stat().st_mtime_ns for n in names}
+    assert sorted(p.name for p in (tmp_path / "runs").iterdir()) == NAMES
+    records = tmp_path / "results" / "records"
+    assert sorted(p.name for p in records.iterdir()) == [f"{n}.json" for n in NAMES]
+    rec = json.loads((records / "ball-run-N0-count-ppo-s0.json").read_text())
+    assert rec["config"]["dual_on"] == "count" and rec["config"]["budget"] == 0.05  # Theorem 2's threshold, d = delta
+    assert rec["config"]["vector"] == "sync"  # in a grid, where every core has a run, a run steps its envs itself
+    assert rec["curves"]["episode"] == [1, 2, 3, 4] and rec["eval"]["episodes"] == 4 and rec["commit"]
 
 
-def test_table_command_rejects_an_unknown_env(tmp_path):
-    res = CliRunner().invoke(gspd.cli, ["table", "--envs", "ball-run,ball-fly", "--results", str(tmp_path / "r")])
-    assert res.exit_code == 2 and "ball-fly" in res.output and "car-reach" in res.output
-    assert not (tmp_path / "r").exists()
+def test_a_grid_restarted_from_its_records_trains_only_what_is_missing(grid_dir, tmp_path):
+    src, text = grid_dir
+    records = tmp_path / "results" / "records"
+    records.mkdir(parents=True)
+    for name in NAMES:  # a fresh clone: the records, no run folders
+        (records / f"{name}.json").write_text((src / "results" / "records" / f"{name}.json").read_text())
+    (records / "ball-run-N3-ppo-s0.json").unlink()                       # never finished here
+    torn = (records / "ball-run-N19-ppo-s0.json").read_text()
+    (records / "ball-run-N19-ppo-s0.json").write_text(torn[: len(torn) // 2])  # a torn copy: made again
+    before = stamps(records)
+    grid(tmp_path, workers=1)
+    assert sorted(p.name for p in (tmp_path / "runs").iterdir()) == ["ball-run-N19-ppo-s0", "ball-run-N3-ppo-s0"]
+    after = stamps(records)
+    assert {n for n in after if after[n] != before.get(n)} == {"ball-run-N19-ppo-s0.json", "ball-run-N3-ppo-s0.json"}
+    # the runs are deterministic: the re-made records hold what the first grid recorded
+    for name in ("ball-run-N19-ppo-s0", "ball-run-N3-ppo-s0"):
+        new, old = (json.loads(p.read_text()) for p in (records / f"{name}.json", src / "results" / "records" / f"{name}.json"))
+        assert new["curves"] == old["curves"] and new["eval"] == old["eval"]
+    # with every record there, nothing trains: the table is drawn from the records alone
+    (tmp_path / "runs" / "ball-run-N3-ppo-s0" / "progress.csv").unlink()
+    assert grid(tmp_path, workers=1) == (tmp_path / "results" / "table1.md").read_text()
+    assert stamps(records) == after
+
+
+def test_draw_only_leaves_missing_cells_empty_and_a_record_of_another_configuration_is_an_error(grid_dir, tmp_path):
+    src, _ = grid_dir
+    records = tmp_path / "results" / "records"
+    records.mkdir(parents=True)
+    (records / "ball-run-N3-ppo-s0.json").write_text((src / "results" / "records" / "ball-run-N3-ppo-s0.json").read_text())
+    text = grid(tmp_path, train=False)
+    assert "| ball-run | GSRL-3 | " in text and "| ball-run | PSRL | – |" in text and not (tmp_path / "runs").exists()
+    rec = json.loads((records / "ball-run-N3-ppo-s0.json").read_text())
+    rec["config"]["lam_lr"] = 0.5
+    (records / "ball-run-N3-ppo-s0.json").write_text(json.dumps(rec))
+    with pytest.raises(ValueError, match="another configuration"):
+        grid(tmp_path, train=False)
+
+
+def test_frontier_draws_one_point_per_run_from_the_records(grid_dir):
+    tmp_path, _ = grid_dir  # delta = 0.05 and d = 0.05 are the table's runs, read back
+    base = {**BASE, "out": str(tmp_path / "runs")}
+    text = experiments.frontier("ball-run", [0], 3, [0.05, 0.2], [0.05, 2.0], base, workers=2, ray_address=None,
+                                results=tmp_path / "results", eval_episodes=4)
+    rows = [line.split("|") for line in text.splitlines() if line.startswith("| GSRL") or line.startswith("| CSRL")]
+    assert [(r[1].strip(), r[2].strip()) for r in rows] == [
+        ("GSRL-3", "δ = 0.05"), ("GSRL-3", "δ = 0.2"), ("CSRL (Alg. 1)", "δ = 0.05"), ("CSRL (Alg. 1)", "δ = 0.2"),
+        ("CSRL (eq. 4)", "d = 0.05"), ("CSRL (eq. 4)", "d = 2")]
+    assert (tmp_path / "results" / "frontier.png").stat().st_size > 0
+    assert (tmp_path / "results" / "records" / "ball-run-N0-count-d2-ppo-s0.json").is_file()
+    assert (tmp_path / "results" / "records" / "ball-run-N3-delta0.2-ppo-s0.json").is_file()
+
+
+def test_sweep_writes_the_table_and_plot_with_gradient_variance(grid_dir):
+    tmp_path, _ = grid_dir  # N = 0 and N = T are the grid's CSRL and PSRL runs, read back
+    base = {**BASE, "env": "ball-run", "out": str(tmp_path / "runs")}
+    text = experiments.sweep([0, 19], [0], base, workers=2, ray_address=None, results=tmp_path / "results",
+                             eval_episodes=4)
+    rows = [line.split("|") for line in text.splitlines() if line.startswith("| ") and line[2] in "0123456789T"]
+    assert [r[1].strip() for r in rows] == ["0", "T"]
+    assert all("nan" not in r[4] for r in rows)  # PPO measured the variance from its batches
+    assert (tmp_path / "results" / "nsweep.png").stat().st_size > 0
+
+
+@pytest.mark.parametrize("args, expected", [
+    (["table", "--envs", "ball-run,ball-fly"], "car-reach"),
+    (["frontier", "--budgets", "0.5,-1"], "budget must be in [0, 200)"),
+    (["frontier", "--deltas", "0.05,1.5"], "delta must be in the open interval"),
+])
+def test_grid_commands_reject_bad_input_and_write_nothing(tmp_path, args, expected):
+    res = CliRunner().invoke(gspd.cli, [*args, "--results", str(tmp_path / "r"), "--out", str(tmp_path / "o")])
+    assert res.exit_code == 2 and expected in res.output, res.output
+    assert not (tmp_path / "r").exists() and not (tmp_path / "o").exists()
 
 
 @pytest.mark.skipif(importlib.util.find_spec("ray") is None, reason="Ray is not installed (pip install -r requirements-ray.txt)")
@@ -48,18 +127,8 @@ def test_table_through_a_local_ray_instance(tmp_path):
     import ray
     ray.init(num_cpus=2, include_dashboard=False)
     try:
-        text = grid(tmp_path, workers=1, ray_address="auto")
+        text = grid(tmp_path, ray_address="auto")
     finally:
         ray.shutdown()
-    assert text.count("| ball-run |") == 4
-    assert len(list((tmp_path / "runs").iterdir())) == 4
-
-
-def test_sweep_writes_the_table_and_plot_with_gradient_variance(grid_dir):
-    tmp_path, _ = grid_dir  # N = 0 and N = T are the grid's CSRL and PSRL runs, read back
-    base = {**BASE, "env": "ball-run", "out": str(tmp_path / "runs")}
-    text = experiments.sweep([0, 19], [0], base, workers=2, ray_address=None, results=tmp_path / "results")
-    rows = [line.split("|") for line in text.splitlines() if line.startswith("| ") and line[2] in "0123456789T"]
-    assert [r[1].strip() for r in rows] == ["0", "T"]
-    assert all("nan" not in r[4] for r in rows)  # PPO measured the variance from its batches
-    assert (tmp_path / "results" / "nsweep.png").stat().st_size > 0
+    assert text.count("| ball-run |") == 5
+    assert len(list((tmp_path / "results" / "records").iterdir())) == 5

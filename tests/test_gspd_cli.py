@@ -55,7 +55,7 @@ def test_eval_counts_goals_on_a_reach_task(tmp_path):
     assert res.exit_code == 0, res.output
     ev = json.loads((tmp_path / "ball-reach-N5-ppo-s0" / "eval.json").read_text())
     assert ev["goals_per_episode"] >= ev["episodes_with_goal"] >= 0 and "goals per episode" in res.output
-    assert f"goals per episode {ev['goals_per_episode']:.2f}" in experiments.seeds_table([tmp_path / "ball-reach-N5-ppo-s0"])
+    assert f"goals per episode {ev['goals_per_episode']:.2f}" in experiments.seeds_table([experiments.from_folder(tmp_path / "ball-reach-N5-ppo-s0")])
 
 
 def test_presets_name_the_run(tmp_path):
@@ -90,6 +90,9 @@ def test_a_new_run_never_overwrites_an_old_one(tmp_path):
     (["--dual", "adam"], "'sgd', 'pid'"),
     (["--pid-avg", "1"], "[0, 1)"),
     (["--vector", "threads"], "'sync', 'async', 'auto'"),
+    (["--dual-on", "cost"], "'episode', 'count'"),
+    (["--dual-on", "count", "--budget", "-1"], "budget must be in [0, 195)"),
+    (["--budget", "2"], "budget is the threshold of --dual-on count"),
 ])
 def test_bad_input_exits_2_names_the_range_and_writes_nothing(tmp_path, args, expected):
     res = run(args, tmp_path / "out")
@@ -113,8 +116,9 @@ def test_resume_and_eval_of_what_is_not_a_run(tmp_path):
     # horizon 40 (resumed envs are fresh, the others have run episodes before), 3 batches before the cut and
     # 3 + a narrower last one after it
     ([*TINY, *QUICK_PPO, "--horizon", "40", "--episodes", "13"], 6),
-    ([*TINY, *QUICK_PPO, "--vector", "async"], 4)],
-    ids=["ppo", "td3", "ppo-sgd", "ppo-horizon-40", "ppo-async"])
+    ([*TINY, *QUICK_PPO, "--vector", "async"], 4),
+    ([*TINY, *QUICK_PPO, "--dual-on", "count", "--N", "0", "--budget", "0.5", "--lam0", "1"], 4)],
+    ids=["ppo", "td3", "ppo-sgd", "ppo-horizon-40", "ppo-async", "ppo-count-dual"])
 def test_sigint_then_resume_equals_an_uninterrupted_run(tmp_path, monkeypatch, args, cut):
     args = ["--env", "ball-run", *args]
     assert run(args, tmp_path / "straight").exit_code == 0
@@ -137,6 +141,21 @@ def test_sigint_then_resume_equals_an_uninterrupted_run(tmp_path, monkeypatch, a
     assert res.exit_code == 0, res.output
     assert progress(run_dir) == progress(tmp_path / "straight" / run_dir.name)
     assert (run_dir / "updates.csv").read_text() == (tmp_path / "straight" / run_dir.name / "updates.csv").read_text()
+
+
+@pytest.mark.skipif(torch.backends.cpu.get_cpu_capability() != "AVX512",
+                    reason="the rows were recorded on an AVX512 CPU; torch's kernels round differently on others")
+def test_rows_with_the_dual_on_S_are_those_of_commit_50be43a_bit_for_bit(tmp_path):
+    """A short run with unsafe episodes and a moving PID lam: its rows equal those that the code before the count
+    dual wrote, recorded in tests/data (progress.csv without its timing column, and updates.csv)."""
+    args = ["--env", "ball-run", "--N", "2", "--horizon", "200", "--episodes", "6", "--num-envs", "2", "--window", "4",
+            "--no-live", "--lam0", "1", *QUICK_PPO]
+    assert run(args, tmp_path).exit_code == 0
+    data = os.path.join(os.path.dirname(__file__), "data")
+    with open(os.path.join(data, "rows-50be43a-progress.csv"), newline="") as f:
+        assert progress(tmp_path / "ball-run-N2-ppo-s0") == list(csv.DictReader(f))
+    with open(os.path.join(data, "rows-50be43a-updates.csv")) as f:
+        assert (tmp_path / "ball-run-N2-ppo-s0" / "updates.csv").read_text() == f.read()
 
 
 def test_episodes_runs_exactly_that_many_and_a_narrower_last_batch_is_not_learned_from(tmp_path, monkeypatch):

@@ -8,6 +8,8 @@ import itertools
 import numpy as np
 import pytest
 
+from dataclasses import replace
+
 from gspd import Config, Dual, clopper_pearson_lower, dual_step, safety_window, window_step
 
 T = 7
@@ -71,14 +73,15 @@ def test_streaming_window_matches_the_formula():
 
 
 def test_dual_step_sign_projection_and_cap():
-    assert dual_step(1.0, S=0, delta=0.05, lr=0.1) == pytest.approx(1.095)   # unsafe: lam rises by lr(1-delta)
-    assert dual_step(1.0, S=1, delta=0.05, lr=0.1) == pytest.approx(0.995)   # safe: lam falls by lr*delta
-    assert dual_step(0.001, S=1, delta=0.05, lr=0.1) == 0.0                  # projection onto lam >= 0
-    assert dual_step(2.0, S=0, delta=0.05, lr=0.1, lam_max=2.05) == 2.05     # optional cap
+    step = lambda lam, S, **kw: dual_step(lam, (1 - 0.05) - S, lr=0.1, **kw)  # Algorithm 1, line 10, delta = 0.05
+    assert step(1.0, S=0) == pytest.approx(1.095)                  # unsafe: lam rises by lr(1-delta)
+    assert step(1.0, S=1) == pytest.approx(0.995)                  # safe: lam falls by lr*delta
+    assert step(0.001, S=1) == 0.0                                 # projection onto lam >= 0
+    assert step(2.0, S=0, lam_max=2.05) == 2.05                    # optional cap
     # At the fixed point the safe fraction is 1 - delta: 19 safe episodes and 1 unsafe leave lam unchanged.
     lam = 1.0
     for S in [1] * 19 + [0]:
-        lam = dual_step(lam, S, delta=0.05, lr=0.1)
+        lam = step(lam, S)
     assert lam == pytest.approx(1.0)
 
 
@@ -89,26 +92,63 @@ def test_pid_dual_without_p_and_d_is_exactly_the_papers_step():
         sgd, pid = Dual(Config(**cfg, dual="sgd")), Dual(Config(**cfg, dual="pid", pid_kp=0.0, pid_kd=0.0))
         lam = lam0
         for S in S_seq:
-            lam = dual_step(lam, S, delta=0.05, lr=0.1, lam_max=lam_max)
-            assert sgd.step(S) == pid.step(S) == lam  # bit for bit
+            lam = max(0.0, lam - 0.1 * (S - (1 - 0.05)))  # Algorithm 1, line 10, as the paper writes it
+            lam = lam if lam_max is None else min(lam, lam_max)
+            assert sgd.step(S, g_sum=0.0) == pid.step(S, g_sum=0.0) == lam  # bit for bit; g_sum is not used
+
+
+def test_pid_dual_on_S_is_the_one_of_commit_50be43a_bit_for_bit():
+    """The PID dual's lam over 40 episodes, as the code before the count dual computed it (pure float arithmetic)."""
+    S_seq = [0, 0, 1, 0] + [1] * 30 + [0, 1, 1, 0, 1, 1]
+    dual = Dual(Config(lam0=0.5, pid_kd=2.0))
+    integral, s_avg, expected = 0.5, 0.95, []
+    for S in S_seq:
+        integral = max(0.0, integral - 0.2 * (S - (1.0 - 0.05)))
+        error_before = (1.0 - 0.05) - s_avg
+        s_avg = 0.95 * s_avg + (1.0 - 0.95) * S
+        error = (1.0 - 0.05) - s_avg
+        expected.append(max(0.0, integral + 10.0 * error + 2.0 * max(0.0, error - error_before)))
+    assert [dual.step(float(S), 195.0) for S in S_seq] == expected
+
+
+def test_count_dual_with_N_0_and_a_budget_is_the_ppo_lagrangian_step_exactly():
+    """lam <- [lam + eta' * (C - d)]_+ on the episode's cost C (0/1 per step, so sum_t g_t = T - C with N = 0), with
+    PPO-Lagrangian's step size eta' = eta_lam / T."""
+    costs = np.random.default_rng(1).choice([0, 0, 0, 1, 3, 40], size=200).astype(float)
+    for d, lam0 in ((0.05, 0.0), (2.0, 1.5), (25.0, 0.0)):
+        dual = Dual(Config(N=0, dual_on="count", budget=d, dual="sgd", lam_lr=0.03, lam0=lam0))
+        lam = lam0
+        for C in costs:
+            lam = max(0.0, lam + 0.03 * ((C - d) / 200))
+            assert dual.step(S=float(C == 0), g_sum=200 - C) == lam
+
+
+def test_count_dual_default_is_theorem2s_threshold():
+    cfg = Config(N=5, dual_on="count", delta=0.1)
+    assert cfg.budget == 0.1 and cfg.name == "ball-run-N5-count-delta0.1-ppo-s0"
+    dual = Dual(replace(cfg, dual="sgd", lam0=1.0))
+    # at sum_t g_t = T - N - delta, problem (5)'s constraint holds with equality: lam does not move
+    assert dual.step(S=1.0, g_sum=cfg.horizon - cfg.N - cfg.delta) == pytest.approx(1.0, abs=1e-12)
+    assert dual.step(S=1.0, g_sum=cfg.horizon - cfg.N) < 1.0 < dual.step(S=0.0, g_sum=cfg.horizon - cfg.N - 3)
+    assert Config(N=0, dual_on="count", budget=2).name == "ball-run-N0-count-d2-ppo-s0"
 
 
 def test_pid_dual_responds_at_once_and_lets_go_at_once():
     cfg = dict(lam_lr=0.01, pid_avg=0.5, pid_kp=2.0)
     sgd, pid = Dual(Config(**cfg, dual="sgd")), Dual(Config(**cfg, dual="pid", pid_kd=4.0))
     for _ in range(3):  # unsafe: the error (1 - delta) - S_avg climbs towards 0.95
-        sgd.step(0.0), pid.step(0.0)
+        sgd.step(0.0, 0.0), pid.step(0.0, 0.0)
     e = 0.95 - 0.11875  # S_avg: 0.95 -> .475 -> .2375 -> .11875
     assert pid.lam == pytest.approx(pid.integral + 2.0 * e + 4.0 * (0.2375 - 0.11875))
     assert pid.integral == pytest.approx(sgd.lam) and pid.lam > 10 * sgd.lam  # P and D on top of the same integral
     for _ in range(6):  # safe again: the P term falls with S_avg, the D term is 0 once safety rises
-        pid.step(1.0)
+        pid.step(1.0, 0.0)
     assert pid.lam < pid.integral + 2.0 * 0.05 * 1.0 and pid.lam < 0.1
 
 
 def test_unconstrained_dual_stays_at_zero():
     dual = Dual(Config(unconstrained=True, lam0=3.0, dual="pid"))
-    assert [dual.step(S) for S in (0.0, 0.0, 1.0)] == [0.0, 0.0, 0.0]
+    assert [dual.step(S, 0.0) for S in (0.0, 0.0, 1.0)] == [0.0, 0.0, 0.0]
 
 
 @pytest.mark.parametrize("name", DISTRIBUTIONS)
