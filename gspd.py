@@ -394,8 +394,12 @@ def train(cfg: Config, run_dir: Path | None = None, resume: bool = False, on_bat
         if resume:  # back to the checkpoint: rows written after it are dropped and made again
             ckpt = load_checkpoint(run_dir, agent)
             dual.load_state_dict(ckpt["dual"])
-            rows = read_csv(run_dir / "progress.csv")[: ckpt["episode"]]
-            update_rows = [u for u in read_csv(run_dir / "updates.csv") if u["episode"] <= ckpt["episode"]]
+            rows = read_csv(run_dir / "progress.csv", upto=ckpt["episode"])
+            update_rows = read_csv(run_dir / "updates.csv", upto=ckpt["episode"])
+            if len(rows) < ckpt["episode"]:
+                raise click.UsageError(f"{run_dir}/progress.csv ends at episode {len(rows)}, before the checkpoint's "
+                                       f"episode {ckpt['episode']}: the folder was cut short (restore it from a copy, "
+                                       "or start the run again in a new folder)")
         logs = (CsvLog(run_dir / "progress.csv", rows), CsvLog(run_dir / "updates.csv", update_rows)) if run_dir else None
         guard = DivergenceGuard(agent, update_rows)
         stop = {"now": False}
@@ -473,10 +477,28 @@ class CsvLog:
         self.file.close()
 
 
-def read_csv(path: Path) -> list[dict]:
+def read_csv(path: Path, upto: int | None = None) -> list[dict]:
+    """The rows of a CsvLog, as numbers; with `upto`, only those of episodes up to it (a resume keeps no more).
+
+    A last line without its line end is one a crash tore while writing it: it is dropped, as are all lines after
+    the rows kept. A malformed row among those kept is a usage error naming the file and the line.
+    """
     ints = {"episode", "steps", "safe", "updates"}
     with open(path, newline="") as f:
-        return [{k: (int(v) if k in ints else float(v)) for k, v in row.items()} for row in csv.DictReader(f)]
+        lines = f.read().splitlines(keepends=True)
+    if lines and not lines[-1].endswith("\n"):
+        lines.pop()
+    rows = []
+    for number, row in enumerate(csv.DictReader(lines), start=2):  # line 1 is the header
+        try:
+            if upto is not None and int(row["episode"]) > upto:
+                break
+            rows.append({k: (int(v) if k in ints else float(v)) for k, v in row.items()})
+        except (TypeError, ValueError, KeyError):
+            raise click.UsageError(f"{path}, line {number}, is not a row of numbers under the header's "
+                                   f"{len(row)} columns: {lines[number - 1].strip()!r}. The run folder is damaged "
+                                   "there; restore it from a copy, or start the run again in a new folder") from None
+    return rows
 
 
 def save_checkpoint(run_dir: Path, agent, dual: Dual, episode: int) -> None:
@@ -501,11 +523,17 @@ def launch(cfg: Config, run_dir: Path, resume: bool = False, on_batch=None) -> d
 
 
 def load_checkpoint(run_dir: Path, agent) -> dict:
-    """Load checkpoint.pt's agent state into `agent` and return the checkpoint; one of another version is a usage error."""
-    ckpt = torch.load(run_dir / "checkpoint.pt", weights_only=False)
+    """Load checkpoint.pt's agent state into `agent` and return the checkpoint. A file torch cannot read (cut short,
+    or not a checkpoint) and one of another version are usage errors, one sentence each."""
+    path = run_dir / "checkpoint.pt"
+    try:
+        ckpt = torch.load(path, weights_only=False)
+    except Exception as e:  # torch raises what its zip and pickle readers raise: OSError, RuntimeError, EOFError, ...
+        raise click.UsageError(f"{path} cannot be read ({type(e).__name__}: {e}): it is cut short or not a gspd "
+                               "checkpoint; restore it from a copy, or start the run again in a new folder") from None
     try:
         agent.load_state_dict(ckpt["agent"])
-    except (KeyError, RuntimeError) as e:
+    except (KeyError, RuntimeError, TypeError) as e:
         raise click.UsageError(f"{run_dir}/checkpoint.pt does not fit this version of gspd ({type(e).__name__}: {e}); "
                                f"use the commit that made the run") from None
     return ckpt
