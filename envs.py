@@ -491,7 +491,7 @@ class Lockstep:
     The envs are split in `processes` contiguous blocks: this process steps the first while each worker
     steps one of the others, so a step costs one message each way per worker, where gymnasium's
     AsyncVectorEnv has a process and a message per env, and this process never sleeps through the step
-    (README: Speed). `reset` and `step` take a seed or an action for each of the first n envs and return
+    (docs/speed.md). `reset` and `step` take a seed or an action for each of the first n envs and return
     their stacked results, so a narrower batch leaves the other envs idle. The envs are the same either
     way, and `reset(seed)` alone fixes an episode: the results are bit-identical too.
     """

@@ -170,6 +170,8 @@ def run_all(cfgs: list[gspd.Config], workers: int, ray_address: str | None, reco
     todo = [asdict(cfg) for i, cfg in enumerate(cfgs) if i not in done]
     if not todo or not train:
         fresh = [None] * len(todo)
+    elif workers == 1 and not ray_address:  # no process to start: run them here, one after another
+        fresh = [run_one(job, str(records), eval_episodes) for job in todo]
     elif ray_address:
         import ray  # optional extra: pip install -r requirements-ray.txt
         ray.init(address=ray_address, ignore_reinit_error=True)
@@ -228,14 +230,14 @@ def table(envs: list[str], seeds: list[int], N: int, base: dict, workers: int, r
         if not members:
             lines.append(f"| {env} | {name} | – | – | – | – | – | – | – |")
             continue
+        shown = name + (f" ({len(members)} of {len(seeds)} seeds)" if len(members) < len(seeds) else "")
         per_seed = lambda key, digits: " / ".join(f"{r.summary[key]:.{digits}f}" + seed_marks(r, members) * (key == "return_mean")
                                                   for r in members)
         k, n, lower = pooled_safety([r.eval for r in members])
-        lines.append(f"| {env} | {name} | {per_seed('return_mean', 1)} | {mean_std([r.summary['return_mean'] for r in members])} | "
+        lines.append(f"| {env} | {shown} | {per_seed('return_mean', 1)} | {mean_std([r.summary['return_mean'] for r in members])} | "
                      f"{per_seed('safety_mean', 2)} | {mean_std([r.summary['safety_mean'] for r in members])} | "
                      f"{k} / {n} = {k / n:.3f} ({lower:.3f}) | {mean_std([r.eval['return_mean'] for r in members])} | "
-                     f"{statistics.fmean(r.summary['wall_time_s'] for r in members):.0f} s |"
-                     + (f" {len(members)} of {len(seeds)} seeds" if len(members) < len(seeds) else ""))
+                     f"{statistics.fmean(r.summary['wall_time_s'] for r in members):.0f} s |")
     lines += ["", claims(cell, envs, seeds, f"GSRL-{N}")]
     text = "\n".join(lines) + "\n"
     (results / "table1.md").write_text(text)
@@ -248,17 +250,18 @@ def table(envs: list[str], seeds: list[int], N: int, base: dict, workers: int, r
 
 def claims(cell: dict, envs: list[str], seeds: list[int], gsrl: str) -> str:
     """The paper's three claims, counted over the task-seeds where every run they compare has a record."""
-    def count(claim, *names):
+    def count(claim, *names, tie=None):
         pairs = [[next((r for r in cell[env, name] if r.cfg.seed == seed), None) for name in names]
                  for env in envs for seed in seeds]
         pairs = [p for p in pairs if all(p)]
-        return f"{sum(claim(*p) for p in pairs)} of {len(pairs)}"
+        ties = f" (equal on {sum(tie(*p) for p in pairs)})" if tie else ""
+        return f"{sum(claim(*p) for p in pairs)} of {len(pairs)}{ties}"
     safety, ret = (lambda r: r.summary["safety_mean"]), (lambda r: r.summary["return_mean"])
-    lines = ["| claim (training statistic, per task-seed) | holds on |", "|---|---|"]
+    lines = ["| claim (the paper's statistic unless it says eval; per task-seed) | holds on |", "|---|---|"]
     for csrl in ("CSRL (Alg. 1)", "CSRL (eq. 4)"):
         lines += [f"| {gsrl} safer than {csrl} | {count(lambda g, c: safety(g) > safety(c), gsrl, csrl)} |",
                   f"| {gsrl} safer than {csrl}, in eval | "
-                  f"{count(lambda g, c: g.eval['safe_rate'] > c.eval['safe_rate'], gsrl, csrl)} |",
+                  f"{count(lambda g, c: g.eval['safe_rate'] > c.eval['safe_rate'], gsrl, csrl, tie=lambda g, c: g.eval['safe_rate'] == c.eval['safe_rate'])} |",
                   f"| {gsrl} both safer and higher in return than {csrl} | "
                   f"{count(lambda g, c: safety(g) > safety(c) and ret(g) > ret(c), gsrl, csrl)} |"]
     others = [name for name in dict.fromkeys(n for _, n in cell) if name != "Unconstrained"]
@@ -282,7 +285,8 @@ def frontier(env: str, seeds: list[int], N: int, deltas: list[float], budgets: l
     """Return against safety as each constraint is tightened: results/frontier.md and frontier.png, from the records.
 
     One marker per run: its eval's mean return against its safe rate, the error bar reaching down to the
-    Clopper-Pearson 95 % lower bound; one line per method through the means over seeds."""
+    Clopper-Pearson 95 % lower bound; one line per method through the means over seeds. A second panel draws
+    the same runs by the paper's training statistic, where the stochastic policies' safety is told apart."""
     points = [(method, x, grid_config(base, env, seed, **over))
               for method, x, over in frontier_settings(N, deltas, budgets) for seed in seeds]
     runs = run_all([cfg for *_, cfg in points], workers, ray_address, results / "records", train, eval_episodes)
@@ -310,20 +314,23 @@ def frontier(env: str, seeds: list[int], N: int, deltas: list[float], budgets: l
     (results / "frontier.md").write_text(text)
 
     plt = pyplot()
-    fig, ax = plt.subplots(figsize=(7.5, 5))
+    fig, axes = plt.subplots(1, 2, figsize=(13, 5))
     for method, xs in by.items():
         every = [r for members in xs.values() for r in members]
-        safe = [r.eval["safe_rate"] for r in every]
-        low = [r.eval["safe_rate"] - r.eval["safe_rate_lower95"] for r in every]
-        line, = ax.plot([statistics.fmean(r.eval["safe_rate"] for r in m) for m in xs.values()],
-                        [statistics.fmean(r.eval["return_mean"] for r in m) for m in xs.values()], "-", lw=1.2,
-                        label=f"{method} ({'d' if 'eq. 4' in method else 'δ'} = {', '.join(f'{x:g}' for x in xs)})")
-        ax.errorbar(safe, [r.eval["return_mean"] for r in every], xerr=[low, [0] * len(every)], fmt="o", ms=4,
-                    color=line.get_color(), alpha=0.7, capsize=2, lw=0.8)
-    ax.set(title=f"{env}: return against safety as the constraint is tightened", xlabel="eval: P(episode safe)",
-           ylabel="eval: mean return")
-    ax.grid(alpha=0.3)
-    ax.legend(fontsize=8)
+        label = f"{method} ({'d' if 'eq. 4' in method else 'δ'} = {', '.join(f'{x:g}' for x in xs)})"
+        for ax, (safe, ret) in zip(axes, ((lambda r: r.eval["safe_rate"], lambda r: r.eval["return_mean"]),
+                                          (lambda r: r.summary["safety_mean"], lambda r: r.summary["return_mean"]))):
+            line, = ax.plot([statistics.fmean(map(safe, m)) for m in xs.values()],
+                            [statistics.fmean(map(ret, m)) for m in xs.values()], "-", lw=1.2, label=label)
+            bars = [[safe(r) - r.eval["safe_rate_lower95"] for r in every], [0] * len(every)] if ax is axes[0] else None
+            ax.errorbar(list(map(safe, every)), list(map(ret, every)), xerr=bars, fmt="o", ms=4,
+                        color=line.get_color(), alpha=0.7, capsize=2, lw=0.8)
+    axes[0].set(title=f"{env}, eval: P(episode safe), bar to its 95 % lower bound", xlabel="eval: safe rate",
+                ylabel="eval: mean return")
+    axes[1].set(title=f"{env}, training: the paper's statistic", xlabel="training safety", ylabel="training return")
+    for ax in axes:
+        ax.grid(alpha=0.3)
+    axes[0].legend(fontsize=8)
     fig.tight_layout()
     fig.savefig(results / "frontier.png", dpi=110)
     plt.close(fig)
@@ -361,7 +368,8 @@ def group_runs(runs: list[Run]) -> list[tuple[str, list[Run]]]:
     for members in groups.values():
         cfg, seeds = members[0].cfg, len({r.cfg.seed for r in members})
         label = ", ".join([cfg.env] * ("env" in varying) + [setting_name(cfg)]
-                          + [f"{k}={getattr(cfg, k)}" for k in sorted(varying - {"env", "N", "unconstrained", "dual_on"})]
+                          + [f"{k}={getattr(cfg, k)}" for k in sorted(varying - {"env", "N", "unconstrained", "dual_on"})
+                             if getattr(cfg, k) is not None]  # a budget is the count dual's only
                           + [f"{seeds} seed{'s' * (seeds > 1)}"])
         labelled.append((label, members))
     return labelled

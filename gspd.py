@@ -9,14 +9,17 @@ An episode has T steps, t = 0..T-1 (the paper writes t = 0..T; we count steps, s
 so lam rises after an unsafe episode (S = 0) and falls after a safe one: it settles where P(S = 1) = 1 - delta.
 lam is counted in units of the reward's scale u = (1 - gamma) * sigma_G (sigma_G: the running std of the discounted
 returns, tracked by the agent): the agent maximises r_t + lam * u * g_t, so one eta_lam serves tasks whose rewards
-differ 100-fold (README: Conventions and choices). --agent-opt lam_in_reward_units=0 gives the literal r_t + lam * g_t.
+differ 100-fold (docs/learner.md). --agent-opt lam_in_reward_units=0 gives the literal r_t + lam * g_t.
 N = 0 is the cumulative CMDP constraint (CSRL, eq. 4); N = T-1 makes g_{T-1} = S the only non-zero term
 (PSRL, eq. 2); lam fixed at 0 is unconstrained RL. Theorem 2: if sum_t E[g_t] >= T - N - delta then
-P(S = 1) >= 1 - delta.
+P(S = 1) >= 1 - delta. --dual-on count steps lam on that constraint itself, the episode's count sum_t g_t
+against T - N - budget, instead of on S; with N = 0 it is the CMDP of eq. (4) as PPO-Lagrangian solves it
+(`Dual`; docs/conventions.md).
 
 Episodes run in lockstep batches of --num-envs (every task ends only at its horizon), all with the lam of
 the batch's start; after the batch, one dual step per finished episode, in order. The envs step in this
-process or in worker processes (--vector), with bit-identical results. Usage:
+process or in worker processes (--vector), with bit-identical results. The live view and the GIFs are in
+watch.py, the grids (table, frontier, sweep) in experiments.py. Usage:
   python gspd.py --env ball-run --N 5            train (live table; Ctrl-C stops cleanly, --resume continues)
   python gspd.py eval runs/ball-run-N5-ppo-s0    evaluate the saved policy, with a Clopper-Pearson bound
       ... --gif ball-run.gif                     and watch its first evaluation episode
@@ -42,12 +45,13 @@ import torch
 
 import envs
 from agents import PPO, TD3, PPOConfig, TD3Config
+from watch import Film, Reporter
 
 ALGOS = ("ppo", "td3")
 DUALS = ("sgd", "pid")
 DUAL_ON = ("episode", "count")
 VECTORS = ("sync", "async", "auto")
-ASYNC_WINS = ("car-run", "car-circle")  # where --vector async beat sync in training, every bench run (README: Speed)
+ASYNC_WINS = ("car-run", "car-circle")  # where --vector async beat sync in training, every bench run (docs/speed.md)
 
 
 @dataclass(frozen=True)
@@ -62,17 +66,17 @@ class Config:
     # env
     horizon: int = field(default=200, metadata={"help": "Episode length T in steps (the paper: 200)."})
     num_envs: int = field(default=8, metadata={"help": "Episodes rolled out side by side (batched inference)."})
-    vector: str = field(default="auto", metadata={"help": "Where the envs step: sync in this process; async split over one process per core, this one and workers; auto is async where make bench-train measured it faster in training (car-run, car-circle), sync elsewhere, and sync in the runs of a grid, which gives every core a run already (README: Speed). Rows are bit-identical either way."})
+    vector: str = field(default="auto", metadata={"help": "Where the envs step: sync in this process; async split over one process per core, this one and workers; auto is async where make bench-train measured it faster in training (car-run, car-circle), sync elsewhere, and sync in the runs of a grid, which gives every core a run already (docs/speed.md). Rows are bit-identical either way."})
     # gspd
     N: int = field(default=5, metadata={"help": "Window of the generalized constraint, eq. (5): g_t is the product of the last N+1 safety indicators. 0 = CSRL (cumulative), T = PSRL (whole episode, N = horizon-1)."})
     unconstrained: bool = field(default=False, metadata={"help": "Keep lam at 0 and make no dual steps: plain RL, the paper's upper bound on return."})
     delta: float = field(default=0.05, metadata={"help": "Allowed failure probability: the target is P(episode safe) >= 1 - delta (the paper: 0.05)."})
     lam0: float = field(default=0.0, metadata={"help": "Initial dual variable lam^0 (the paper: 0)."})
-    lam_lr: float = field(default=0.2, metadata={"help": "Dual step size eta_lam of Algorithm 1, line 10, for lam in units of the reward's scale ((1 - gamma) * sigma_G; --agent-opt lam_in_reward_units=0 makes lam raw, the paper's). Not given in the paper; chosen by experiment, see README."})
+    lam_lr: float = field(default=0.2, metadata={"help": "Dual step size eta_lam of Algorithm 1, line 10, for lam in units of the reward's scale ((1 - gamma) * sigma_G; --agent-opt lam_in_reward_units=0 makes lam raw, the paper's). Not given in the paper; chosen by experiment, see docs/learner.md."})
     lam_max: float | None = field(default=None, metadata={"help": "Optional cap on lam, so a run that cannot be made safe does not blow up [default: no cap]."})
     dual_on: str = field(default="episode", metadata={"help": "What the dual step measures. episode: Algorithm 1, line 10, on the episode's safety S. count: problem (5)'s own constraint, the episode's window violations V = (T - N) - sum_t g_t against a --budget: lam <- [lam + eta_lam * (V - budget) / (T - N)]_+; with N = 0, V is the episode's cost and this is the CMDP of eq. (4), PPO-Lagrangian's dual."})
     budget: float | None = field(default=None, metadata={"help": "With --dual-on count: the allowed expected window violations per episode, E[V] <= budget (with N = 0, the expected cost per episode) [default: delta, Theorem 2's threshold sum_t E[g_t] >= T - N - delta, which implies P(S = 1) >= 1 - delta]."})
-    dual: str = field(default="pid", metadata={"help": "Dual update: sgd is the paper's projected step (Algorithm 1, line 10); pid adds proportional and derivative terms on a running average of S (Stooke et al., 2020), with the paper's step as its integral term, so lam does not wind up (README: Results)."})
+    dual: str = field(default="pid", metadata={"help": "Dual update: sgd is the paper's projected step (Algorithm 1, line 10); pid adds proportional and derivative terms on a running average of S (Stooke et al., 2020), with the paper's step as its integral term, so lam does not wind up (docs/learner.md)."})
     pid_kp: float = field(default=10.0, metadata={"help": "PID dual: gain on the error (1 - delta) - S_avg."})
     pid_kd: float = field(default=0.0, metadata={"help": "PID dual: gain on the error's rise since the last episode."})
     pid_avg: float = field(default=0.95, metadata={"help": "PID dual: S_avg <- pid_avg * S_avg + (1 - pid_avg) * S, about 1/(1 - pid_avg) episodes."})
@@ -593,133 +597,6 @@ def evaluate(cfg: Config, run_dir: Path, episodes: int, film: Film | None = None
     if cfg.env.endswith("-reach"):
         res |= {"goals_per_episode": float(np.mean(goals)), "episodes_with_goal": float(np.mean(np.array(goals) > 0))}
     return res
-
-
-# ---------------------------------------------------------------------------------------------- rendering
-
-GIF_EVERY, GIF_MS = 2, 50  # a frame every second step (1/30 s simulated), shown 50 ms: 2/3 of real time
-
-
-class Film:
-    """The first `episodes` episodes of an evaluation as captioned frames, for `eval --gif`.
-
-    Every GIF_EVERY-th step (and the last), each filmed env renders itself, its task's markers
-    included, above a caption: step, return so far, the checkpoint's λ, speed and the episode's
-    safety so far. The caption turns red when a step since the previous frame was unsafe.
-    """
-
-    CAPTION_H, RED, GREY = 44, (170, 20, 30), (40, 40, 40)
-
-    def __init__(self, cfg: Config, episodes: int):
-        import matplotlib
-        from PIL import ImageFont
-        self.cfg, self.episodes, self.reels = cfg, episodes, []  # reels: one list of frames per episode
-        # matplotlib's DejaVu Sans Mono: has λ, and fixed-width digits keep the caption from jittering
-        self.font = ImageFont.truetype(str(Path(matplotlib.get_data_path()) / "fonts/ttf/DejaVuSansMono.ttf"), 11)
-
-    def batch(self, vec, first: int, lam: float):
-        """A rollout `on_step` that films the batch's envs holding episodes first.. of the film (None: none)."""
-        n = min(len(vec), self.episodes - first)
-        if n <= 0:
-            return None
-        reels = [[] for _ in range(n)]
-        self.reels += reels
-        ret, unsafe, alarm = np.zeros(n), np.zeros(n, dtype=int), np.zeros(n, dtype=bool)
-
-        def on_step(t, r, c):
-            nonlocal ret, unsafe, alarm
-            ret, unsafe, alarm = ret + r[:n], unsafe + (c[:n] > 0), alarm | (c[:n] > 0)
-            if t % GIF_EVERY and t < self.cfg.horizon:
-                return
-            for i in range(n):
-                reels[i].append(self.frame(vec[i], t, ret[i], unsafe[i], alarm[i], lam))
-            alarm = np.zeros(n, dtype=bool)
-        return on_step
-
-    def frame(self, env, t, ret, unsafe, alarm, lam):
-        from PIL import Image, ImageDraw
-        scene = Image.fromarray(env.render())
-        image = Image.new("RGB", (scene.width, scene.height + self.CAPTION_H), self.RED if alarm else self.GREY)
-        image.paste(scene)
-        speed = math.hypot(env.vel[0], env.vel[1])
-        safety = "safe so far (S = 1)" if unsafe == 0 else f"unsafe steps {unsafe} (S = 0)"
-        lines = (f"{self.cfg.name}  step {t}/{self.cfg.horizon}",
-                 f"return {ret:8.1f}  λ {lam:6.2f}  speed {speed:4.1f} m/s", safety)
-        ImageDraw.Draw(image).multiline_text((4, scene.height + 2), "\n".join(lines), fill="white",
-                                             font=self.font, spacing=1)
-        return image.quantize(dither=Image.Dither.NONE)  # GIF is palette-based: one adaptive palette per frame
-
-    def save(self, path: Path) -> int:
-        """Write the animated GIF; return its frame count."""
-        frames = [f for reel in self.reels for f in reel]
-        frames[0].save(path, save_all=True, append_images=frames[1:], duration=GIF_MS, loop=0)
-        return len(frames)
-
-
-class Reporter:
-    """Shows progress: a rich Live view (progress bar + one table row per window) or plain lines."""
-
-    HEADER = ("episodes", "env steps", "return", "safety", "cost", "λ", "steps/s", "elapsed")
-
-    def __init__(self, cfg: Config, live: bool):
-        from rich.live import Live
-        from rich.progress import BarColumn, MofNCompleteColumn, Progress, TimeRemainingColumn
-        self.cfg, self.shown, self.last, self.rows = cfg, 0, (0, 0.0), []  # rows: the table's, as text
-        self.progress = Progress("{task.description}", BarColumn(), MofNCompleteColumn(), TimeRemainingColumn())
-        self.task = self.progress.add_task("episodes", total=cfg.episodes)
-        # transient: the view, cut to the terminal, is cleared at the end and the whole table printed instead
-        self.live = Live(self, refresh_per_second=4, transient=True) if live else None
-        if not live:
-            print("  ".join(f"{h:>10}" for h in self.HEADER), flush=True)
-
-    def __enter__(self):
-        if self.live:
-            self.live.__enter__()
-        return self
-
-    def __exit__(self, *exc):
-        if self.live:
-            self.live.__exit__(*exc)
-            self.live.console.print(self.view(len(self.rows)))
-
-    def view(self, keep: int):
-        """The table's last `keep` rows, then the progress bar."""
-        from rich.console import Group
-        from rich.table import Table
-        hidden = len(self.rows) - keep
-        table = Table(title=f"gspd {self.cfg.name}" + (f" (last {keep} of {len(self.rows)} rows)" if hidden else ""))
-        for header in self.HEADER:
-            table.add_column(header, justify="right")
-        for cells in self.rows[hidden:]:
-            table.add_row(*cells)
-        return Group(table, self.progress)
-
-    def __rich_console__(self, console, options):
-        """The live view: as many of the newest rows as fit the terminal. rich would cut a taller view
-        at the bottom, hiding the newest rows and the bar, so rows are dropped from the top instead. One
-        line stays free: rich ends the view with a newline, which would scroll a full screen's top away."""
-        keep, room = len(self.rows), options.size.height - 1
-        while True:
-            view = self.view(keep)
-            height = len(console.render_lines(view, options.update(height=None), pad=False))
-            if height <= room or keep == 0:
-                yield view
-                return
-            keep = max(0, keep - (height - room))
-
-    def __call__(self, rows):
-        self.progress.update(self.task, completed=len(rows))
-        while self.shown + self.cfg.window <= len(rows):
-            self.shown += self.cfg.window
-            row = rows[self.shown - 1]
-            rate = (row["steps"] - self.last[0]) / max(row["time"] - self.last[1], 1e-9)
-            self.last = (row["steps"], row["time"])
-            cells = (f"{row['episode']}", f"{row['steps']}", f"{row['avg_return']:.2f}", f"{row['avg_safety']:.2f}",
-                     f"{row['avg_cost']:.2f}", f"{row['lam']:.3f}", f"{rate:.0f}", f"{row['time']:.0f}s")
-            if self.live:
-                self.rows.append(cells)
-            else:
-                print("  ".join(f"{c:>10}" for c in cells), flush=True)
 
 
 # ---------------------------------------------------------------------------------------------- the CLI

@@ -2,7 +2,7 @@
 and the reward and the constraint valued by two critics of their own (the PPO-Lagrangian layout).
 
 Policy π_θ(a|s) = N(μ_θ(s), diag σ²) with σ a free parameter (state-independent), σ ≈ 0.61 at the start:
-the noise a policy starts with is noise it must shed before it can hold a limit (README: measured). One update
+the noise a policy starts with is noise it must shed before it can hold a limit (docs/learner.md). One update
 uses a rollout of `rollout_steps` steps from each of `num_envs` envs; s'_t is the TRUE next observation.
 
     critic signals   r̃_t = r_t / σ_G            σ_G: running std of discounted returns of r
@@ -94,7 +94,7 @@ def combine(adv_r: torch.Tensor, adv_g: torch.Tensor, lam: float) -> torch.Tenso
 
     So λ means what it means in the paper. Standardising the reward's advantage alone before adding
     λ·Â_g (OmniSafe's layout) divides it by a spread that shrinks as its critic converges: the
-    constraint's weight then falls during the run and the dual has to chase it (measured: README).
+    constraint's weight then falls during the run and the dual has to chase it (measured: docs/learner.md).
     Any positive factor, such as OmniSafe's 1/(1 + λ), cancels in the standardisation.
     """
     adv = adv_r + lam * adv_g

@@ -65,7 +65,7 @@ def train_steps_per_s(cfg: gspd.Config, skip_steps: int = 0) -> float:
 
 def main():
     warm = ("warmup_steps=1600",)
-    rollout_1k = ("rollout_steps=1000", "num_minibatches=16")  # README: what the rollout's shape costs and buys
+    rollout_1k = ("rollout_steps=1000", "num_minibatches=16")  # docs/learner.md: what the rollout's shape costs and buys
     cases = [
         ("ball-run", "ppo", gspd.Config(env="ball-run", episodes=80)),
         ("ball-circle", "ppo", gspd.Config(env="ball-circle", episodes=80)),

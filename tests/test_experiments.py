@@ -1,4 +1,5 @@
-"""The grids on a tiny budget: records, training only what is missing, the table, the frontier, the sweep, and Ray."""
+"""The grids on a tiny budget: records, training only what is missing, the table, the frontier, the sweep, and Ray.
+workers=2 runs a process pool, workers=1 runs in this process."""
 import importlib.util
 import json
 
@@ -89,15 +90,15 @@ def test_draw_only_leaves_missing_cells_empty_and_a_record_of_another_configurat
 def test_frontier_draws_one_point_per_run_from_the_records(grid_dir):
     tmp_path, _ = grid_dir  # delta = 0.05 and d = 0.05 are the table's runs, read back
     base = {**BASE, "out": str(tmp_path / "runs")}
-    text = experiments.frontier("ball-run", [0], 3, [0.05, 0.2], [0.05, 2.0], base, workers=2, ray_address=None,
+    text = experiments.frontier("ball-run", [0], 3, [0.05], [0.05, 2.0], base, workers=1, ray_address=None,
                                 results=tmp_path / "results", eval_episodes=4)
     rows = [line.split("|") for line in text.splitlines() if line.startswith("| GSRL") or line.startswith("| CSRL")]
     assert [(r[1].strip(), r[2].strip()) for r in rows] == [
-        ("GSRL-3", "δ = 0.05"), ("GSRL-3", "δ = 0.2"), ("CSRL (Alg. 1)", "δ = 0.05"), ("CSRL (Alg. 1)", "δ = 0.2"),
-        ("CSRL (eq. 4)", "d = 0.05"), ("CSRL (eq. 4)", "d = 2")]
+        ("GSRL-3", "δ = 0.05"), ("CSRL (Alg. 1)", "δ = 0.05"), ("CSRL (eq. 4)", "d = 0.05"), ("CSRL (eq. 4)", "d = 2")]
     assert (tmp_path / "results" / "frontier.png").stat().st_size > 0
     assert (tmp_path / "results" / "records" / "ball-run-N0-count-d2-ppo-s0.json").is_file()
-    assert (tmp_path / "results" / "records" / "ball-run-N3-delta0.2-ppo-s0.json").is_file()
+    assert experiments.frontier_settings(3, [0.2], [])[0][2] == {"N": 3, "delta": 0.2}  # a run of its own:
+    assert experiments.grid_config(base, "ball-run", 0, N=3, delta=0.2).name == "ball-run-N3-delta0.2-ppo-s0"
 
 
 def test_sweep_writes_the_table_and_plot_with_gradient_variance(grid_dir):
@@ -123,12 +124,13 @@ def test_grid_commands_reject_bad_input_and_write_nothing(tmp_path, args, expect
 
 
 @pytest.mark.skipif(importlib.util.find_spec("ray") is None, reason="Ray is not installed (pip install -r requirements-ray.txt)")
-def test_table_through_a_local_ray_instance(tmp_path):
+def test_a_grid_run_through_a_local_ray_instance(tmp_path):
     import ray
-    ray.init(num_cpus=2, include_dashboard=False)
+    ray.init(num_cpus=1, include_dashboard=False)
+    cfg = experiments.grid_config({**BASE, "out": str(tmp_path / "runs")}, "ball-run", 0, N=3)
     try:
-        text = grid(tmp_path, ray_address="auto")
+        (run,) = experiments.run_all([cfg], workers=2, ray_address="auto", records=tmp_path / "records", eval_episodes=4)
     finally:
         ray.shutdown()
-    assert text.count("| ball-run |") == 5
-    assert len(list((tmp_path / "results" / "records").iterdir())) == 5
+    assert run.cfg == gspd.replace(cfg, vector="sync") and run.eval["episodes"] == 4
+    assert [p.name for p in (tmp_path / "records").iterdir()] == ["ball-run-N3-ppo-s0.json"]

@@ -12,6 +12,7 @@ from PIL import Image
 from rich.console import Console
 
 import gspd
+import watch
 
 TINY = ["--horizon", "20", "--episodes", "4", "--num-envs", "2", "--window", "2", "--no-live"]
 
@@ -41,7 +42,7 @@ def test_eval_gif_films_the_evaluated_episodes_deterministically(runs, tmp_path)
     with Image.open(tmp_path / "a.gif") as gif:
         # every second step of 3 episodes of 20 steps; the scene at 320 x 240 above the caption
         assert gif.n_frames == 3 * 10 and gif.size == (320, 240 + gspd.Film.CAPTION_H)
-        assert gif.info["duration"] == gspd.GIF_MS and gif.info["loop"] == 0
+        assert gif.info["duration"] == watch.GIF_MS and gif.info["loop"] == 0
 
 
 class StillEnv:
