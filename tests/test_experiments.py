@@ -1,6 +1,5 @@
-"""The grids on a tiny budget: records, training only what is missing, the table, the frontier, the sweep, and Ray.
-workers=2 runs a process pool, workers=1 runs in this process."""
-import importlib.util
+"""The grids on a tiny budget: records, training only what is missing, the table, the frontier, and the sweep.
+workers=2 runs a process pool, workers=1 runs in this process (tests/test_ray.py: on Ray)."""
 import json
 
 import pytest
@@ -121,16 +120,3 @@ def test_grid_commands_reject_bad_input_and_write_nothing(tmp_path, args, expect
     res = CliRunner().invoke(gspd.cli, [*args, "--results", str(tmp_path / "r"), "--out", str(tmp_path / "o")])
     assert res.exit_code == 2 and expected in res.output, res.output
     assert not (tmp_path / "r").exists() and not (tmp_path / "o").exists()
-
-
-@pytest.mark.skipif(importlib.util.find_spec("ray") is None, reason="Ray is not installed (pip install -r requirements-ray.txt)")
-def test_a_grid_run_through_a_local_ray_instance(tmp_path):
-    import ray
-    ray.init(num_cpus=1, include_dashboard=False)
-    cfg = experiments.grid_config({**BASE, "out": str(tmp_path / "runs")}, "ball-run", 0, N=3)
-    try:
-        (run,) = experiments.run_all([cfg], workers=2, ray_address="auto", records=tmp_path / "records", eval_episodes=4)
-    finally:
-        ray.shutdown()
-    assert run.cfg == gspd.replace(cfg, vector="sync") and run.eval["episodes"] == 4
-    assert [p.name for p in (tmp_path / "records").iterdir()] == ["ball-run-N3-ppo-s0.json"]

@@ -1,0 +1,22 @@
+"""A grid's run through a local Ray instance, in a file of its own so that the test workers share the load."""
+import importlib.util
+
+import pytest
+
+import experiments
+import gspd
+
+BASE = dict(episodes=4, horizon=20, num_envs=2, window=2, live=False)
+
+
+@pytest.mark.skipif(importlib.util.find_spec("ray") is None, reason="Ray is not installed (pip install -r requirements-ray.txt)")
+def test_a_grid_run_through_a_local_ray_instance(tmp_path):
+    import ray
+    ray.init(num_cpus=1, include_dashboard=False)
+    cfg = experiments.grid_config({**BASE, "out": str(tmp_path / "runs")}, "ball-run", 0, N=3)
+    try:
+        (run,) = experiments.run_all([cfg], workers=2, ray_address="auto", records=tmp_path / "records", eval_episodes=4)
+    finally:
+        ray.shutdown()
+    assert run.cfg == gspd.replace(cfg, vector="sync") and run.eval["episodes"] == 4
+    assert [p.name for p in (tmp_path / "records").iterdir()] == ["ball-run-N3-ppo-s0.json"]
