@@ -329,6 +329,7 @@ def frontier(env: str, seeds: list[int], N: int, deltas: list[float], budgets: l
                 ylabel="eval: mean return")
     axes[1].set(title=f"{env}, training: the paper's statistic", xlabel="training safety", ylabel="training return")
     for ax in axes:
+        ax.set_xlim(-0.03, 1.03)  # safety on its whole scale, as in the curves
         ax.grid(alpha=0.3)
     axes[0].legend(fontsize=8)
     fig.tight_layout()
