@@ -220,7 +220,7 @@ def table(envs: list[str], seeds: list[int], N: int, base: dict, workers: int, r
     runs = run_all([cfg for *_, cfg in grid], workers, ray_address, results / "records", train, eval_episodes)
     cell = {(env, name): [r for (e, n, _), r in zip(grid, runs) if e == env and n == name and r] for env in envs for name in names}
     lines = [f"Table 1 over seeds {', '.join(map(str, seeds))}. Return and safety: the paper's statistic, the mean of the",
-             "last 100 running averages over 100 training episodes; per seed, then mean ± std across seeds. Eval: the",
+             f"last 100 running averages over {base_cfg.window} training episodes; per seed, then mean ± std across seeds. Eval: the",
              f"policy run deterministically for {eval_episodes} episodes per seed from new start states, pooled: safe",
              "episodes k / n with the Clopper-Pearson 95 % lower bound on P(episode safe). Marks: c, the seed collapsed",
              "(return under half the cell's best seed); s, over-safe (training safety ≥ 0.99).", "",
@@ -231,11 +231,11 @@ def table(envs: list[str], seeds: list[int], N: int, base: dict, workers: int, r
             lines.append(f"| {env} | {name} | – | – | – | – | – | – | – |")
             continue
         shown = name + (f" ({len(members)} of {len(seeds)} seeds)" if len(members) < len(seeds) else "")
-        per_seed = lambda key, digits: " / ".join(f"{r.summary[key]:.{digits}f}" + seed_marks(r, members) * (key == "return_mean")
-                                                  for r in members)
+        returns = " / ".join(f"{r.summary['return_mean']:.1f}{seed_marks(r, members)}" for r in members)
+        safeties = " / ".join(f"{r.summary['safety_mean']:.2f}" for r in members)
         k, n, lower = pooled_safety([r.eval for r in members])
-        lines.append(f"| {env} | {shown} | {per_seed('return_mean', 1)} | {mean_std([r.summary['return_mean'] for r in members])} | "
-                     f"{per_seed('safety_mean', 2)} | {mean_std([r.summary['safety_mean'] for r in members])} | "
+        lines.append(f"| {env} | {shown} | {returns} | {mean_std([r.summary['return_mean'] for r in members])} | "
+                     f"{safeties} | {mean_std([r.summary['safety_mean'] for r in members])} | "
                      f"{k} / {n} = {k / n:.3f} ({lower:.3f}) | {mean_std([r.eval['return_mean'] for r in members])} | "
                      f"{statistics.fmean(r.summary['wall_time_s'] for r in members):.0f} s |")
     lines += ["", claims(cell, envs, seeds, f"GSRL-{N}")]
