@@ -89,7 +89,7 @@ def commit() -> str:
     return head + "+changes" * changed
 
 
-def write_record(path: Path, run_dir: Path, summary: dict, ev: dict) -> dict:
+def write_record(path: Path, run_dir: Path, summary: dict, ev: dict) -> None:
     """The record of a finished, evaluated run, written atomically (a crash leaves the old file or none)."""
     rows = gspd.read_csv(run_dir / "progress.csv")
     every = max(1, len(rows) // CURVE_POINTS)
@@ -100,7 +100,6 @@ def write_record(path: Path, run_dir: Path, summary: dict, ev: dict) -> dict:
     tmp = path.with_suffix(".json.tmp")
     tmp.write_text(json.dumps(record))
     os.replace(tmp, path)
-    return record
 
 
 def read_record(path: Path) -> Run | None:
