@@ -74,6 +74,7 @@ def same(a: list[torch.Tensor], b: list[torch.Tensor]) -> bool:
 
 
 SMALL_PPO = PPOConfig(rollout_steps=40)
+QUICK_PPO = PPOConfig(rollout_steps=40, update_epochs=2, num_minibatches=4)  # where the test is not about learning
 SMALL_TD3 = TD3Config(hidden=64, batch_size=64, warmup_steps=400, buffer_size=10_000)
 
 
@@ -109,7 +110,7 @@ def baselines() -> tuple[float, float]:
 
 
 @pytest.mark.parametrize("make, num_envs, env_steps", [
-    (lambda: PPO(1, 1, 16, SMALL_PPO, seed=0), 16, 10 * 40),  # 10 updates, 6 400 transitions
+    (lambda: PPO(1, 1, 16, replace(SMALL_PPO, num_minibatches=4), seed=0), 16, 10 * 40),  # 10 updates, 400 gradient steps
     (lambda: TD3(1, 1, 8, SMALL_TD3, seed=0), 8, 150),        # 1 200 transitions, 800 gradient steps
 ], ids=["ppo", "td3"])
 def test_agent_learns_point_mass(make, num_envs, env_steps):
@@ -127,7 +128,7 @@ def g_near_origin(obs: np.ndarray) -> np.ndarray:
 
 
 @pytest.mark.parametrize("make, env_steps", [
-    (lambda: PPO(1, 1, 4, SMALL_PPO, seed=0), 40),
+    (lambda: PPO(1, 1, 4, QUICK_PPO, seed=0), 40),
     (lambda: TD3(1, 1, 4, SMALL_TD3, seed=0), 110),
 ], ids=["ppo", "td3"])
 def test_lam_passed_to_update_changes_the_policy(make, env_steps):
@@ -328,7 +329,7 @@ def test_smoothed_target_actions_stay_in_bounds():
 # ---- checkpoints and determinism --------------------------------------------------------------------
 
 @pytest.mark.parametrize("make, env_steps", [
-    (lambda seed: PPO(1, 1, 4, SMALL_PPO, seed=seed), 100),   # checkpoint inside the third rollout
+    (lambda seed: PPO(1, 1, 4, QUICK_PPO, seed=seed), 100),   # checkpoint inside the third rollout
     (lambda seed: TD3(1, 1, 4, SMALL_TD3, seed=seed), 130),   # past warm-up, replay partly filled
 ], ids=["ppo", "td3"])
 def test_state_dict_round_trip_continues_identically(make, env_steps):
@@ -352,7 +353,7 @@ def test_state_dict_round_trip_continues_identically(make, env_steps):
 
 
 @pytest.mark.parametrize("make, env_steps", [
-    (lambda seed: PPO(1, 1, 4, SMALL_PPO, seed=seed), 80),
+    (lambda seed: PPO(1, 1, 4, QUICK_PPO, seed=seed), 80),
     (lambda seed: TD3(1, 1, 4, SMALL_TD3, seed=seed), 130),
 ], ids=["ppo", "td3"])
 def test_same_seed_same_parameters(make, env_steps):
@@ -365,6 +366,6 @@ def test_same_seed_same_parameters(make, env_steps):
 
 
 def test_ppo_lr_decays_to_zero_over_total_updates():
-    agent, lrs = PPO(1, 1, 4, PPOConfig(rollout_steps=20, total_updates=4, lr=1e-3), seed=0), []
+    agent, lrs = PPO(1, 1, 4, PPOConfig(rollout_steps=20, total_updates=4, lr=1e-3, update_epochs=1), seed=0), []
     train(agent, 4, 80, on_step=lambda step, obs: lrs.append(agent.optimizer.param_groups[0]["lr"]) if step % 20 == 19 else None)
     assert lrs == pytest.approx([1e-3, 0.75e-3, 0.5e-3, 0.25e-3])  # the lr of updates 0..3: the last one is still > 0

@@ -1,5 +1,5 @@
 """The grids on a tiny budget: records, training only what is missing, the table, the frontier, and the sweep.
-workers=2 runs a process pool, workers=1 runs in this process (tests/test_ray.py: on Ray)."""
+workers=1 runs in this process, workers=2 a process pool (tests/test_ray.py: on Ray)."""
 import json
 
 import pytest
@@ -8,12 +8,12 @@ from click.testing import CliRunner
 import experiments
 import gspd
 
-BASE = dict(episodes=4, horizon=20, num_envs=2, window=2, live=False)
+BASE = dict(episodes=4, horizon=20, num_envs=2, window=2, live=False, agent_opt=("update_epochs=1",))  # PPO: one pass
 
 
 def grid(tmp_path, **kw):
     return experiments.table(["ball-run"], [0], 3, {**BASE, "out": str(tmp_path / "runs")}, results=tmp_path / "results",
-                             **{"workers": 2, "ray_address": None, "eval_episodes": 4, **kw})
+                             **{"workers": 1, "ray_address": None, "eval_episodes": 4, **kw})
 
 
 def stamps(path):
@@ -58,7 +58,7 @@ def test_a_grid_restarted_from_its_records_trains_only_what_is_missing(grid_dir,
     torn = (records / "ball-run-N19-ppo-s0.json").read_text()
     (records / "ball-run-N19-ppo-s0.json").write_text(torn[: len(torn) // 2])  # a torn copy: made again
     before = stamps(records)
-    grid(tmp_path, workers=1)
+    grid(tmp_path, workers=2)  # the two runs in a pool of two processes
     assert sorted(p.name for p in (tmp_path / "runs").iterdir()) == ["ball-run-N19-ppo-s0", "ball-run-N3-ppo-s0"]
     after = stamps(records)
     assert {n for n in after if after[n] != before.get(n)} == {"ball-run-N19-ppo-s0.json", "ball-run-N3-ppo-s0.json"}
@@ -68,7 +68,7 @@ def test_a_grid_restarted_from_its_records_trains_only_what_is_missing(grid_dir,
         assert new["curves"] == old["curves"] and new["eval"] == old["eval"]
     # with every record there, nothing trains: the table is drawn from the records alone
     (tmp_path / "runs" / "ball-run-N3-ppo-s0" / "progress.csv").unlink()
-    assert grid(tmp_path, workers=1) == (tmp_path / "results" / "table1.md").read_text()
+    assert grid(tmp_path) == (tmp_path / "results" / "table1.md").read_text()
     assert stamps(records) == after
 
 

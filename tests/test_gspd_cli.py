@@ -28,11 +28,11 @@ def progress(run_dir):
         return [{k: v for k, v in row.items() if k != "time"} for row in csv.DictReader(f)]
 
 
-@pytest.mark.parametrize("algo", [[], TD3_TINY], ids=["ppo", "td3"])
+@pytest.mark.parametrize("algo", [QUICK_PPO, TD3_TINY], ids=["ppo", "td3"])
 def test_cli_trains_writes_its_files_and_evaluates(tmp_path, algo):
     res = run(["--env", "ball-run", "--N", "5", *TINY, *algo], tmp_path)
     assert res.exit_code == 0, res.output
-    name = f"ball-run-N5-{'td3' if algo else 'ppo'}-s0"
+    name = f"ball-run-N5-{'td3' if algo == TD3_TINY else 'ppo'}-s0"
     run_dir = tmp_path / name
     assert {p.name for p in run_dir.iterdir()} == {"config.json", "progress.csv", "updates.csv", "checkpoint.pt", "summary.json"}
     rows = progress(run_dir)
@@ -159,8 +159,8 @@ def test_rows_with_the_dual_on_S_are_those_of_commit_50be43a_bit_for_bit(tmp_pat
 
 
 def test_episodes_runs_exactly_that_many_and_a_narrower_last_batch_is_not_learned_from(tmp_path, monkeypatch):
-    assert run([*TINY, "--episodes", "4"], tmp_path / "four").exit_code == 0
-    res = run([*TINY, "--episodes", "5"], tmp_path / "five")  # 2 envs: two batches, then one episode
+    assert run([*TINY, *QUICK_PPO, "--episodes", "4"], tmp_path / "four").exit_code == 0
+    res = run([*TINY, *QUICK_PPO, "--episodes", "5"], tmp_path / "five")  # 2 envs: two batches, then one episode
     assert res.exit_code == 0, res.output
     four, five = tmp_path / "four" / "ball-run-N5-ppo-s0", tmp_path / "five" / "ball-run-N5-ppo-s0"
     rows = progress(five)
@@ -226,7 +226,7 @@ def test_divergence_keeps_the_last_good_checkpoint_and_resume_replays_it(tmp_pat
         return agent
     monkeypatch.setattr(gspd, "make_agent", agent_whose_third_update_diverges)
     monkeypatch.setattr(gspd, "CHECKPOINT_EVERY", 4)
-    res = run(TINY, tmp_path)
+    res = run([*TINY, *QUICK_PPO], tmp_path)
     (run_dir,) = tmp_path.iterdir()
     expected = "Training diverged in episodes 5-6: update 3 returned test_loss = nan."
     assert res.exit_code == 1 and expected in res.output and f"--resume {run_dir}" in res.output, res.output
@@ -240,7 +240,7 @@ def test_dual_variable_rises_on_unsafe_episodes_and_falls_on_safe_ones():
     """Early ball-run policies often break the speed limit; random car-run episodes stay safe (docs/envs.md §8)."""
     for env, direction in (("ball-run", +1), ("car-run", -1)):
         cfg = gspd.Config(env=env, horizon=200 if env == "ball-run" else 100, episodes=9, num_envs=8,
-                          lam0=1.0, lam_lr=0.5, dual="sgd")  # the paper's step
+                          lam0=1.0, lam_lr=0.5, dual="sgd", agent_opt=("update_epochs=1",))  # the paper's step
         rows = gspd.train(cfg)
         first, second = rows[:8], rows[8:]
         assert {row["lam"] for row in first} == {cfg.lam0}  # lam is frozen while a batch of episodes runs
@@ -251,7 +251,7 @@ def test_dual_variable_rises_on_unsafe_episodes_and_falls_on_safe_ones():
         assert direction * (lam - cfg.lam0) > 0, (env, [row["safe"] for row in first])
 
 
-@pytest.mark.parametrize("env, algo", [("car-run", []), ("ball-run", TD3_TINY)], ids=["car-run-ppo", "ball-run-td3"])
+@pytest.mark.parametrize("env, algo", [("car-run", QUICK_PPO), ("ball-run", TD3_TINY)], ids=["car-run-ppo", "ball-run-td3"])
 def test_async_envs_give_the_rows_of_sync_ones_bit_for_bit(tmp_path, env, algo):
     """2 envs, one here and one in a worker, 3 episodes: a full batch, then a narrower one that leaves the worker idle."""
     args = ["--env", env, *TINY, *algo, "--episodes", "3"]

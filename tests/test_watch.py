@@ -14,7 +14,7 @@ from rich.console import Console
 import gspd
 import watch
 
-TINY = ["--horizon", "20", "--episodes", "4", "--num-envs", "2", "--window", "2", "--no-live"]
+TINY = ["--horizon", "20", "--episodes", "4", "--num-envs", "2", "--window", "2", "--no-live", "--agent-opt", "update_epochs=1"]
 
 
 def cli(*args):
@@ -121,8 +121,8 @@ def test_a_run_of_another_version_is_a_usage_error_not_a_traceback(runs, tmp_pat
 def test_a_run_keeps_the_agent_it_was_trained_with_after_a_default_changes(runs, tmp_path):
     run_dir = runs / "ball-run-N5-ppo-s0"
     cfg = gspd.load_config(run_dir)
-    assert cfg.agent_opt == () and json.loads((run_dir / "config.json").read_text())["agent"] == \
-        dataclasses.asdict(cfg.agent_config())  # recorded as resolved; nothing pinned while the defaults hold
+    assert cfg.agent_opt == ("update_epochs=1",) and json.loads((run_dir / "config.json").read_text())["agent"] == \
+        dataclasses.asdict(cfg.agent_config())  # recorded as resolved; nothing else pinned while the defaults hold
     old = tmp_path / "old-run"
     shutil.copytree(run_dir, old)
     config = json.loads((old / "config.json").read_text())
@@ -130,7 +130,7 @@ def test_a_run_keeps_the_agent_it_was_trained_with_after_a_default_changes(runs,
     (old / "config.json").write_text(json.dumps({**config, "agent": agent}))
     loaded = gspd.load_config(old)
     assert dataclasses.asdict(loaded.agent_config()) == agent
-    assert loaded.agent_opt == ("lr=0.001", "lam_in_reward_units=False")  # in field order; plot labels show them
+    assert loaded.agent_opt == ("update_epochs=1", "lr=0.001", "lam_in_reward_units=False")  # in field order; plot labels show them
     (old / "config.json").write_text(json.dumps({**config, "agent": {**agent, "sigma_end": 0.05}}))  # since removed
     res = cli("eval", old, "--episodes", "2")
     assert res.exit_code == 2 and "does not fit this version" in res.output and "sigma_end" in res.output, res.output
