@@ -44,9 +44,9 @@ def settings(N: int, horizon: int) -> dict[str, dict]:
 
 
 def grid_config(base: dict, env: str, seed: int, **over) -> gspd.Config:
-    """A run of a grid: `base`, the task, the seed, the agent's grid options, then `over`."""
+    """A run of a grid: `base`, the task, the seed, the agent's grid options (then base's own), then `over`."""
     return gspd.Config(**{**base, "env": env, "seed": seed, "algo": None,
-                          "agent_opt": AGENT_OPT[gspd.Config(env=env).algo], **over})
+                          "agent_opt": (*AGENT_OPT[gspd.Config(env=env).algo], *base.get("agent_opt", ())), **over})
 
 
 # ---------------------------------------------------------------------------------------------- records

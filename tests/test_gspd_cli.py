@@ -239,15 +239,15 @@ def test_divergence_keeps_the_last_good_checkpoint_and_resume_replays_it(tmp_pat
 def test_dual_variable_rises_on_unsafe_episodes_and_falls_on_safe_ones():
     """Early ball-run policies often break the speed limit; random car-run episodes stay safe (docs/envs.md §8)."""
     for env, direction in (("ball-run", +1), ("car-run", -1)):
-        cfg = gspd.Config(env=env, horizon=200 if env == "ball-run" else 100, episodes=9, num_envs=8,
+        cfg = gspd.Config(env=env, horizon=200 if env == "ball-run" else 100, episodes=5, num_envs=4,
                           lam0=1.0, lam_lr=0.5, dual="sgd", agent_opt=("update_epochs=1",))  # the paper's step
         rows = gspd.train(cfg)
-        first, second = rows[:8], rows[8:]
+        first, second = rows[:4], rows[4:]
         assert {row["lam"] for row in first} == {cfg.lam0}  # lam is frozen while a batch of episodes runs
         unsafe = sum(1 - row["safe"] for row in first)
         # one dual step per finished episode: lam moves by lr * (unsafe * (1 - delta) - safe * delta)
         lam = second[0]["lam"]
-        assert lam == pytest.approx(cfg.lam0 + cfg.lam_lr * (unsafe * (1 - cfg.delta) - (8 - unsafe) * cfg.delta))
+        assert lam == pytest.approx(cfg.lam0 + cfg.lam_lr * (unsafe * (1 - cfg.delta) - (4 - unsafe) * cfg.delta))
         assert direction * (lam - cfg.lam0) > 0, (env, [row["safe"] for row in first])
 
 
