@@ -76,6 +76,7 @@ def same(a: list[torch.Tensor], b: list[torch.Tensor]) -> bool:
 SMALL_PPO = PPOConfig(rollout_steps=40)
 QUICK_PPO = PPOConfig(rollout_steps=40, update_epochs=2, num_minibatches=4)  # where the test is not about learning
 SMALL_TD3 = TD3Config(hidden=64, batch_size=64, warmup_steps=400, buffer_size=10_000)
+QUICK_TD3 = replace(SMALL_TD3, updates_per_step=0.25)  # the same: a gradient step per 4 transitions
 
 
 # ---- GAE ---------------------------------------------------------------------------------------
@@ -330,7 +331,7 @@ def test_smoothed_target_actions_stay_in_bounds():
 
 @pytest.mark.parametrize("make, env_steps", [
     (lambda seed: PPO(1, 1, 4, QUICK_PPO, seed=seed), 100),   # checkpoint inside the third rollout
-    (lambda seed: TD3(1, 1, 4, SMALL_TD3, seed=seed), 130),   # past warm-up, replay partly filled
+    (lambda seed: TD3(1, 1, 4, QUICK_TD3, seed=seed), 130),   # past warm-up, replay partly filled
 ], ids=["ppo", "td3"])
 def test_state_dict_round_trip_continues_identically(make, env_steps):
     agent = make(0)
@@ -354,7 +355,7 @@ def test_state_dict_round_trip_continues_identically(make, env_steps):
 
 @pytest.mark.parametrize("make, env_steps", [
     (lambda seed: PPO(1, 1, 4, QUICK_PPO, seed=seed), 80),
-    (lambda seed: TD3(1, 1, 4, SMALL_TD3, seed=seed), 130),
+    (lambda seed: TD3(1, 1, 4, QUICK_TD3, seed=seed), 130),
 ], ids=["ppo", "td3"])
 def test_same_seed_same_parameters(make, env_steps):
     runs = []
