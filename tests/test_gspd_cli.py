@@ -251,7 +251,7 @@ def test_dual_variable_rises_on_unsafe_episodes_and_falls_on_safe_ones():
         assert direction * (lam - cfg.lam0) > 0, (env, [row["safe"] for row in first])
 
 
-@pytest.mark.parametrize("env, algo", [("car-run", QUICK_PPO), ("ball-run", TD3_TINY)], ids=["car-run-ppo", "ball-run-td3"])
+@pytest.mark.parametrize("env, algo", [("ball-circle", QUICK_PPO), ("ball-run", TD3_TINY)], ids=["ball-circle-ppo", "ball-run-td3"])
 def test_async_envs_give_the_rows_of_sync_ones_bit_for_bit(tmp_path, env, algo):
     """2 envs, one here and one in a worker, 3 episodes: a full batch, then a narrower one that leaves the worker idle."""
     args = ["--env", env, *TINY, *algo, "--episodes", "3"]
