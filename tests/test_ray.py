@@ -5,8 +5,7 @@ import pytest
 
 import experiments
 import gspd
-
-BASE = dict(episodes=4, horizon=20, num_envs=2, window=2, live=False, agent_opt=("update_epochs=1",))  # PPO: one pass
+from test_experiments import BASE  # the grid tests' tiny runs
 
 
 @pytest.mark.skipif(importlib.util.find_spec("ray") is None, reason="Ray is not installed (pip install -r requirements-ray.txt)")
