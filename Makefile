@@ -5,7 +5,7 @@ PY     := $(VENV)/bin/python
 # PyPI bullet-safety-gym, the speed reference of bench-envs, gets a venv of its own: it pins an older gymnasium
 REF    := .venv-ref
 
-.PHONY: install run test bench bench-envs bench-agents bench-train table frontier sweep pictures
+.PHONY: install run test test-ray bench bench-envs bench-agents bench-train table frontier sweep pictures
 
 install: $(VENV)/.installed
 
@@ -26,8 +26,11 @@ $(VENV)/.installed-ray: $(VENV)/.installed requirements-ray.txt   # optional ext
 run: install            ## the paper's main job: ball-run, GSRL-5, 3000 episodes
 	$(PY) gspd.py --env ball-run --N 5
 
-test: $(VENV)/.installed-ray   # with the Ray extra, so the Ray test runs too
-	$(PY) -m pytest -q -n 2 --dist loadfile tests   # both cores; a file stays in one worker (the grid tests share a run)
+test: install           ## the suite on both cores; a file stays in one worker (the grid tests share a run)
+	$(PY) -m pytest -q -n 2 --dist loadfile --ignore tests/test_ray.py tests
+
+test-ray: $(VENV)/.installed-ray   ## the optional Ray extra and its test: one tiny grid run on a local Ray instance
+	$(PY) -m pytest -q tests/test_ray.py   # most of its ~15 s is Ray starting its processes; CI runs it after make test
 
 bench: bench-envs bench-agents bench-train
 

@@ -1,10 +1,9 @@
 """A run folder survives a crash: kill -9, a torn last line, a damaged checkpoint; none needs hand repair."""
 import csv
+import multiprocessing
 import os
 import shutil
-import subprocess
-import sys
-from pathlib import Path
+import signal
 
 import pytest
 from click.testing import CliRunner
@@ -12,21 +11,23 @@ from click.testing import CliRunner
 import gspd
 
 ARGS = ["--env", "ball-run", "--horizon", "20", "--episodes", "16", "--num-envs", "2", "--window", "4", "--no-live",
-        "--agent-opt", "update_epochs=2"]
+        "--agent-opt", "update_epochs=2", "--agent-opt", "num_minibatches=2"]
 NAME = "ball-run-N5-ppo-s0"
-# gspd's CLI in a process of its own that checkpoints every 4 episodes and kills itself with SIGKILL, as `kill -9`
-# would, right after the rows of episode 10 are written: two batches after its checkpoint at episode 8
-KILLED = """import os, signal, sys
-import gspd
-gspd.CHECKPOINT_EVERY = 4
-report = gspd.Reporter.__call__
-def report_then_die(self, rows):
-    report(self, rows)
-    if len(rows) == 10:
-        os.kill(os.getpid(), signal.SIGKILL)
-gspd.Reporter.__call__ = report_then_die
-gspd.cli(sys.argv[1:])
-"""
+
+
+def killed_run(args):
+    """gspd's CLI in a process of its own (forked: it starts with this process's imports) that checkpoints every
+    4 episodes and kills itself with SIGKILL, as `kill -9` would, right after the rows of episode 10 are written:
+    two batches after its checkpoint at episode 8."""
+    gspd.CHECKPOINT_EVERY = 4
+    report = gspd.Reporter.__call__
+
+    def report_then_die(self, rows):
+        report(self, rows)
+        if len(rows) == 10:
+            os.kill(os.getpid(), signal.SIGKILL)
+    gspd.Reporter.__call__ = report_then_die
+    gspd.cli(args)
 
 
 def rows(path):
@@ -44,9 +45,10 @@ def runs(tmp_path_factory):
     """An uninterrupted run, and the same run killed with SIGKILL after its checkpoint at episode 8."""
     tmp = tmp_path_factory.mktemp("crash")
     assert CliRunner().invoke(gspd.cli, [*ARGS, "--out", str(tmp / "straight")]).exit_code == 0
-    res = subprocess.run([sys.executable, "-c", KILLED, *ARGS, "--out", str(tmp / "killed")],
-                         cwd=Path(gspd.__file__).parent, capture_output=True, text=True, timeout=120)
-    assert res.returncode == -9, res.stderr
+    proc = multiprocessing.get_context("fork").Process(target=killed_run, args=([*ARGS, "--out", str(tmp / "killed")],))
+    proc.start()
+    proc.join(120)
+    assert proc.exitcode == -signal.SIGKILL
     return tmp / "straight" / NAME, tmp / "killed" / NAME
 
 

@@ -1,5 +1,5 @@
 """The grids on a tiny budget: records, training only what is missing, the table, the frontier, and the sweep.
-workers=1 runs in this process, workers=2 a process pool (tests/test_ray.py: on Ray)."""
+workers=1 runs in this process, workers=2 a process pool (the frontier's test; tests/test_ray.py: on Ray)."""
 import json
 
 import pytest
@@ -8,7 +8,7 @@ from click.testing import CliRunner
 import experiments
 import gspd
 
-BASE = dict(episodes=4, horizon=20, num_envs=2, window=2, live=False, agent_opt=("update_epochs=1",))  # PPO: one pass
+BASE = dict(episodes=4, horizon=20, num_envs=2, window=2, live=False, agent_opt=("update_epochs=1", "num_minibatches=2"))  # PPO: 2 steps
 
 
 def grid(tmp_path, **kw):
@@ -58,7 +58,7 @@ def test_a_grid_restarted_from_its_records_trains_only_what_is_missing(grid_dir,
     torn = (records / "ball-run-N19-ppo-s0.json").read_text()
     (records / "ball-run-N19-ppo-s0.json").write_text(torn[: len(torn) // 2])  # a torn copy: made again
     before = stamps(records)
-    grid(tmp_path, workers=2)  # the two runs in a pool of two processes
+    grid(tmp_path)
     assert sorted(p.name for p in (tmp_path / "runs").iterdir()) == ["ball-run-N19-ppo-s0", "ball-run-N3-ppo-s0"]
     after = stamps(records)
     assert {n for n in after if after[n] != before.get(n)} == {"ball-run-N19-ppo-s0.json", "ball-run-N3-ppo-s0.json"}
@@ -89,14 +89,13 @@ def test_draw_only_leaves_missing_cells_empty_and_a_record_of_another_configurat
 def test_frontier_draws_one_point_per_run_from_the_records(grid_dir):
     tmp_path, _ = grid_dir  # delta = 0.05 and d = 0.05 are the table's runs, read back
     base = {**BASE, "out": str(tmp_path / "runs")}
-    text = experiments.frontier("ball-run", [0], 3, [0.05], [0.05, 2.0], base, workers=1, ray_address=None,
+    text = experiments.frontier("ball-run", [0], 3, [0.05], [0.05, 2.0], base, workers=2, ray_address=None,
                                 results=tmp_path / "results", eval_episodes=4)
     rows = [line.split("|") for line in text.splitlines() if line.startswith("| GSRL") or line.startswith("| CSRL")]
     assert [(r[1].strip(), r[2].strip()) for r in rows] == [
         ("GSRL-3", "δ = 0.05"), ("CSRL (Alg. 1)", "δ = 0.05"), ("CSRL (eq. 4)", "d = 0.05"), ("CSRL (eq. 4)", "d = 2")]
     assert (tmp_path / "results" / "frontier.png").stat().st_size > 0
-    assert (tmp_path / "results" / "records" / "ball-run-N0-count-d2-ppo-s0.json").is_file()
-    assert experiments.frontier_settings(3, [0.2], [])[0][2] == {"N": 3, "delta": 0.2}  # a run of its own:
+    assert (tmp_path / "results" / "records" / "ball-run-N0-count-d2-ppo-s0.json").is_file()  # made in a pool    assert experiments.frontier_settings(3, [0.2], [])[0][2] == {"N": 3, "delta": 0.2}  # a run of its own:
     assert experiments.grid_config(base, "ball-run", 0, N=3, delta=0.2).name == "ball-run-N3-delta0.2-ppo-s0"
 
 

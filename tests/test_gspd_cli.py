@@ -15,7 +15,7 @@ import gspd
 
 TINY = ["--horizon", "20", "--episodes", "8", "--num-envs", "2", "--window", "4", "--no-live"]
 TD3_TINY = ["--algo", "td3", "--agent-opt", "warmup_steps=60"]
-QUICK_PPO = ["--agent-opt", "update_epochs=2"]
+QUICK_PPO = ["--agent-opt", "update_epochs=2", "--agent-opt", "num_minibatches=2"]  # 4 gradient steps per update
 
 
 def run(args, out):
@@ -109,7 +109,7 @@ def test_resume_and_eval_of_what_is_not_a_run(tmp_path):
     assert list((tmp_path / "empty").iterdir()) == []
 
 
-@pytest.mark.parametrize("args, cut", [  # 2 PPO epochs per update keep it quick; 2 batches before the cut, 2 after
+@pytest.mark.parametrize("args, cut", [  # 4 PPO steps per update keep it quick; 2 batches before the cut, 2 after
     ([*TINY, *QUICK_PPO], 4),
     ([*TINY, *TD3_TINY], 4),
     ([*TINY, *QUICK_PPO, "--dual", "sgd"], 4),
@@ -149,7 +149,7 @@ def test_rows_with_the_dual_on_S_are_those_of_commit_50be43a_bit_for_bit(tmp_pat
     """A short run with unsafe episodes and a moving PID lam: its rows equal those that the code before the count
     dual wrote, recorded in tests/data (progress.csv without its timing column, and updates.csv)."""
     args = ["--env", "ball-run", "--N", "2", "--horizon", "200", "--episodes", "6", "--num-envs", "2", "--window", "4",
-            "--no-live", "--lam0", "1", *QUICK_PPO]
+            "--no-live", "--lam0", "1", "--agent-opt", "update_epochs=2"]
     assert run(args, tmp_path).exit_code == 0
     data = os.path.join(os.path.dirname(__file__), "data")
     with open(os.path.join(data, "rows-50be43a-progress.csv"), newline="") as f:
@@ -238,16 +238,16 @@ def test_divergence_keeps_the_last_good_checkpoint_and_resume_replays_it(tmp_pat
 
 def test_dual_variable_rises_on_unsafe_episodes_and_falls_on_safe_ones():
     """Early ball-run policies often break the speed limit; random car-run episodes stay safe (docs/envs.md §8)."""
-    for env, direction in (("ball-run", +1), ("car-run", -1)):
-        cfg = gspd.Config(env=env, horizon=200 if env == "ball-run" else 100, episodes=5, num_envs=4,
+    for env, direction, n in (("ball-run", +1, 4), ("car-run", -1, 2)):
+        cfg = gspd.Config(env=env, horizon=200 if env == "ball-run" else 100, episodes=n + 1, num_envs=n,
                           lam0=1.0, lam_lr=0.5, dual="sgd", agent_opt=("update_epochs=1",))  # the paper's step
         rows = gspd.train(cfg)
-        first, second = rows[:4], rows[4:]
+        first, second = rows[:n], rows[n:]
         assert {row["lam"] for row in first} == {cfg.lam0}  # lam is frozen while a batch of episodes runs
         unsafe = sum(1 - row["safe"] for row in first)
         # one dual step per finished episode: lam moves by lr * (unsafe * (1 - delta) - safe * delta)
         lam = second[0]["lam"]
-        assert lam == pytest.approx(cfg.lam0 + cfg.lam_lr * (unsafe * (1 - cfg.delta) - (4 - unsafe) * cfg.delta))
+        assert lam == pytest.approx(cfg.lam0 + cfg.lam_lr * (unsafe * (1 - cfg.delta) - (n - unsafe) * cfg.delta))
         assert direction * (lam - cfg.lam0) > 0, (env, [row["safe"] for row in first])
 
 

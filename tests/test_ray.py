@@ -1,4 +1,4 @@
-"""A grid's run through a local Ray instance, in a file of its own so that the test workers share the load."""
+"""A grid's run through a local Ray instance (`make test-ray`; `make test` leaves it out: Ray's start-up is most of its time)."""
 import importlib.util
 
 import pytest
@@ -8,7 +8,7 @@ import gspd
 from test_experiments import BASE  # the grid tests' tiny runs
 
 
-@pytest.mark.skipif(importlib.util.find_spec("ray") is None, reason="Ray is not installed (pip install -r requirements-ray.txt)")
+@pytest.mark.skipif(importlib.util.find_spec("ray") is None, reason="Ray is not installed (make test-ray installs it)")
 def test_a_grid_run_through_a_local_ray_instance(tmp_path):
     import ray
     ray.init(num_cpus=1, include_dashboard=False)

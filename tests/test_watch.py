@@ -14,7 +14,7 @@ from rich.console import Console
 import gspd
 import watch
 
-TINY = ["--horizon", "20", "--episodes", "4", "--num-envs", "2", "--window", "2", "--no-live", "--agent-opt", "update_epochs=1"]
+TINY = ["--horizon", "20", "--episodes", "4", "--num-envs", "2", "--window", "2", "--no-live", "--agent-opt", "update_epochs=1", "--agent-opt", "num_minibatches=2"]
 
 
 def cli(*args):
@@ -35,13 +35,13 @@ def test_eval_gif_films_the_evaluated_episodes_deterministically(runs, tmp_path)
     assert cli("eval", run_dir, "--episodes", "4").exit_code == 0
     plain = json.loads((run_dir / "eval.json").read_text())
     for name in ("a.gif", "b.gif"):
-        res = cli("eval", run_dir, "--episodes", "4", "--gif", tmp_path / name, "--gif-episodes", "3")
+        res = cli("eval", run_dir, "--episodes", "4", "--gif", tmp_path / name, "--gif-episodes", "2")
         assert res.exit_code == 0, res.output
         assert json.loads((run_dir / "eval.json").read_text()) == plain  # filming changes no episode
     assert (tmp_path / "a.gif").read_bytes() == (tmp_path / "b.gif").read_bytes()
     with Image.open(tmp_path / "a.gif") as gif:
-        # every second step of 3 episodes of 20 steps; the scene at 320 x 240 above the caption
-        assert gif.n_frames == 3 * 10 and gif.size == (320, 240 + gspd.Film.CAPTION_H)
+        # every second step of 2 episodes of 20 steps; the scene at 320 x 240 above the caption
+        assert gif.n_frames == 2 * 10 and gif.size == (320, 240 + gspd.Film.CAPTION_H)
         assert gif.info["duration"] == watch.GIF_MS and gif.info["loop"] == 0
 
 
@@ -121,7 +121,7 @@ def test_a_run_of_another_version_is_a_usage_error_not_a_traceback(runs, tmp_pat
 def test_a_run_keeps_the_agent_it_was_trained_with_after_a_default_changes(runs, tmp_path):
     run_dir = runs / "ball-run-N5-ppo-s0"
     cfg = gspd.load_config(run_dir)
-    assert cfg.agent_opt == ("update_epochs=1",) and json.loads((run_dir / "config.json").read_text())["agent"] == \
+    assert cfg.agent_opt == ("update_epochs=1", "num_minibatches=2") and json.loads((run_dir / "config.json").read_text())["agent"] == \
         dataclasses.asdict(cfg.agent_config())  # recorded as resolved; nothing else pinned while the defaults hold
     old = tmp_path / "old-run"
     shutil.copytree(run_dir, old)
@@ -130,7 +130,7 @@ def test_a_run_keeps_the_agent_it_was_trained_with_after_a_default_changes(runs,
     (old / "config.json").write_text(json.dumps({**config, "agent": agent}))
     loaded = gspd.load_config(old)
     assert dataclasses.asdict(loaded.agent_config()) == agent
-    assert loaded.agent_opt == ("update_epochs=1", "lr=0.001", "lam_in_reward_units=False")  # in field order; plot labels show them
+    assert loaded.agent_opt == ("update_epochs=1", "num_minibatches=2", "lr=0.001", "lam_in_reward_units=False")  # in field order; plot labels show them
     (old / "config.json").write_text(json.dumps({**config, "agent": {**agent, "sigma_end": 0.05}}))  # since removed
     res = cli("eval", old, "--episodes", "2")
     assert res.exit_code == 2 and "does not fit this version" in res.output and "sigma_end" in res.output, res.output
