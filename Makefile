@@ -26,8 +26,8 @@ $(VENV)/.installed-ray: $(VENV)/.installed requirements-ray.txt   # optional ext
 run: install            ## the paper's main job: ball-run, GSRL-5, 3000 episodes
 	$(PY) gspd.py --env ball-run --N 5
 
-test: install           ## the suite on both cores; a file stays in one worker (the grid tests share a run)
-	$(PY) -m pytest -q -n 2 --dist loadfile --ignore tests/test_ray.py tests
+test: install           ## the suite on both cores; a file of tests that share a fixture stays in one worker
+	$(PY) -m pytest -q -n 2 --dist loadgroup --ignore tests/test_ray.py tests
 
 test-ray: $(VENV)/.installed-ray   ## the optional Ray extra and its test: one tiny grid run on a local Ray instance
 	$(PY) -m pytest -q tests/test_ray.py   # most of its ~15 s is Ray starting its processes; CI runs it after make test

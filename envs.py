@@ -98,11 +98,11 @@ class Ball:
     z0, yaw0, radius, v_lim = 0.5, 0.0, 0.5, 2.5
     lidar_offset = None  # rays start at the centre and do not rotate with the ball (§3.1, §4)
 
-    def __init__(self, c, upgrade_power):
+    def __init__(self, c, upgrade_power, shown):
         self.c = c
         col = p.createCollisionShape(p.GEOM_SPHERE, radius=0.5, physicsClientId=c)
         vis = p.createVisualShape(p.GEOM_SPHERE, radius=0.5, rgbaColor=(0.9, 0.4, 0.1, 1),
-                                  physicsClientId=c)
+                                  physicsClientId=c) if shown else -1
         self.id = p.createMultiBody(0.3, col, vis, (0, 0, self.z0), physicsClientId=c)
         p.changeDynamics(self.id, -1, lateralFriction=1.1, rollingFriction=0.03,
                          spinningFriction=0.03, restitution=0.7, physicsClientId=c)
@@ -132,12 +132,14 @@ class Car:
     GEARS = ((9, 11, 1, -1), (10, 13, -1, -1), (9, 13, -1, -1), (16, 18, 1, -1),
              (16, 19, -1, -1), (17, 19, -1, -1), (1, 18, -1, 15), (3, 19, -1, 15))
 
-    def __init__(self, c, upgrade_power):
+    def __init__(self, c, upgrade_power, shown):
         self.c = c
         self.speed, self.force = (80.0, 40.0) if upgrade_power else (40.0, 20.0)
+        # unseen, its meshes are not loaded (20 times faster); the physics is the same (tests/test_envs.py)
         self.id = p.loadURDF(pybullet_data.getDataPath() + "/racecar/racecar_differential.urdf",
                              (0, 0, self.z0), p.getQuaternionFromEuler((0, 0, self.yaw0)),
-                             globalScaling=3, physicsClientId=c)
+                             globalScaling=3, flags=0 if shown else p.URDF_IGNORE_VISUAL_SHAPES,
+                             physicsClientId=c)
         for link, mu in ((1, 1.1), (3, 1.1), (12, 0.7), (14, 0.7)):  # [O]'s wheel friction
             p.changeDynamics(self.id, link, lateralFriction=mu, physicsClientId=c)
         for a, b, ratio, aux in self.GEARS:
@@ -194,7 +196,7 @@ class _Task(gym.Env):
         p.setGravity(0, 0, -9.81, physicsClientId=c)
         p.setDefaultContactERP(0.9, physicsClientId=c)
         self.floor = self._build()
-        self.agent = agent(c, self.upgrade_power)
+        self.agent = agent(c, self.upgrade_power, shown=render_mode is not None)  # visual shapes only if rendered
         self._saved = p.saveState(physicsClientId=c)  # restored by every reset, as in [O] (§1)
         self._moving = [b for b in range(p.getNumBodies(physicsClientId=c))  # the agent, Reach's box
                         if p.getDynamicsInfo(b, -1, physicsClientId=c)[0] > 0]

@@ -10,6 +10,8 @@ from click.testing import CliRunner
 
 import gspd
 
+pytestmark = pytest.mark.xdist_group("crash")  # the tests share one killed run: one worker runs them all
+
 ARGS = ["--env", "ball-run", "--horizon", "20", "--episodes", "16", "--num-envs", "2", "--window", "4", "--no-live",
         "--agent-opt", "update_epochs=2", "--agent-opt", "num_minibatches=2"]
 NAME = "ball-run-N5-ppo-s0"

@@ -14,6 +14,8 @@ from gymnasium.utils.env_checker import check_env
 
 import envs
 
+pytestmark = pytest.mark.xdist_group("envs")  # the tests share their envs: one worker runs them all
+
 IDS = dict(zip(envs.ENV_NAMES, ("gspd/BallRun-v0", "gspd/BallCircle-v0", "gspd/BallReach-v0",
                                 "gspd/CarRun-v0", "gspd/CarCircle-v0", "gspd/CarReach-v0")))
 
@@ -52,7 +54,7 @@ def rollout(env, actions, seed=0):
 # --- API ---------------------------------------------------------------------------------------
 
 @pytest.mark.parametrize("name", envs.ENV_NAMES)
-def test_check_env_spaces_and_render(name):
+def test_check_env_spaces_and_render(get, name):
     env = gym.make(IDS[name], render_mode="rgb_array")
     with warnings.catch_warnings():
         warnings.simplefilter("error")  # any checker warning fails the test
@@ -63,6 +65,9 @@ def test_check_env_spaces_and_render(name):
     assert env.action_space == gym.spaces.Box(-1, 1, (2,), np.float32)
     frame = env.render()
     assert frame.shape == (240, 320, 3) and frame.dtype == np.uint8 and frame.std() > 5
+    # what is drawn (markers; the car's meshes, not loaded unseen) changes nothing of an episode
+    actions = np.random.default_rng(3).uniform(-1.2, 1.2, (200, 2))
+    assert _equal(rollout(env.unwrapped, actions, seed=3), rollout(get(name), actions, seed=3))
     env.close()
 
 

@@ -8,6 +8,8 @@ from click.testing import CliRunner
 import experiments
 import gspd
 
+pytestmark = pytest.mark.xdist_group("experiments")  # the tests share one grid: one worker runs them all
+
 BASE = dict(episodes=4, horizon=20, num_envs=2, window=2, live=False, agent_opt=("update_epochs=1", "num_minibatches=2"))  # PPO: 2 steps
 
 

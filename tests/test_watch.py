@@ -14,6 +14,8 @@ from rich.console import Console
 import gspd
 import watch
 
+pytestmark = pytest.mark.xdist_group("watch")  # the tests share their runs: one worker runs them all
+
 TINY = ["--horizon", "20", "--episodes", "4", "--num-envs", "2", "--window", "2", "--no-live", "--agent-opt", "update_epochs=1", "--agent-opt", "num_minibatches=2"]
 
 
