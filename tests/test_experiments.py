@@ -1,6 +1,7 @@
 """The grids on a tiny budget: records, training only what is missing, the table, the frontier, and the sweep.
 workers=1 runs in this process, workers=2 a process pool (the frontier's test; tests/test_ray.py: on Ray)."""
 import json
+import shutil
 
 import pytest
 from click.testing import CliRunner
@@ -91,13 +92,22 @@ def test_draw_only_leaves_missing_cells_empty_and_a_record_of_another_configurat
 def test_frontier_draws_one_point_per_run_from_the_records(grid_dir):
     tmp_path, _ = grid_dir  # delta = 0.05 and d = 0.05 are the table's runs, read back
     base = {**BASE, "out": str(tmp_path / "runs")}
-    text = experiments.frontier("ball-run", [0], 3, [0.05], [0.05, 2.0], base, workers=2, ray_address=None,
-                                results=tmp_path / "results", eval_episodes=4)
+    def frontier(workers):
+        return experiments.frontier("ball-run", [0], 3, [0.05], [0.05, 2.0], base, workers=workers, ray_address=None,
+                                    results=tmp_path / "results", eval_episodes=4)
+    text = frontier(workers=2)  # d = 2, the one run missing, in a pool
     rows = [line.split("|") for line in text.splitlines() if line.startswith("| GSRL") or line.startswith("| CSRL")]
     assert [(r[1].strip(), r[2].strip()) for r in rows] == [
         ("GSRL-3", "δ = 0.05"), ("CSRL (Alg. 1)", "δ = 0.05"), ("CSRL (eq. 4)", "d = 0.05"), ("CSRL (eq. 4)", "d = 2")]
     assert (tmp_path / "results" / "frontier.png").stat().st_size > 0
-    assert (tmp_path / "results" / "records" / "ball-run-N0-count-d2-ppo-s0.json").is_file()  # made in a pool    assert experiments.frontier_settings(3, [0.2], [])[0][2] == {"N": 3, "delta": 0.2}  # a run of its own:
+    record = tmp_path / "results" / "records" / "ball-run-N0-count-d2-ppo-s0.json"
+    pooled = json.loads(record.read_text())
+    record.unlink()
+    shutil.rmtree(tmp_path / "runs" / "ball-run-N0-count-d2-ppo-s0")
+    assert frontier(workers=1) == text  # made again in this process: the same run
+    here = json.loads(record.read_text())
+    assert here["curves"] == pooled["curves"] and here["eval"] == pooled["eval"]
+    assert experiments.frontier_settings(3, [0.2], [])[0][2] == {"N": 3, "delta": 0.2}  # a run of its own:
     assert experiments.grid_config(base, "ball-run", 0, N=3, delta=0.2).name == "ball-run-N3-delta0.2-ppo-s0"
 
 
