@@ -487,6 +487,13 @@ class WorkerError(RuntimeError):
     """An env of a `Lockstep` worker raised, or the worker process died."""
 
 
+def worker_context():
+    """How gspd starts worker processes (env workers, the grid's pool). fork starts one in a fraction of a
+    second, with this process's imports; spawn re-imports the main module, torch and all (seconds), but is
+    the safe choice off Linux."""
+    return multiprocessing.get_context("fork" if sys.platform == "linux" else "spawn")
+
+
 class Lockstep:
     """Envs that reset and step together, in this process alone (processes=1) or with worker processes.
 
@@ -501,9 +508,7 @@ class Lockstep:
     def __init__(self, make_env: list, processes: int = 1):
         blocks = np.array_split(np.arange(len(make_env)), min(processes, len(make_env)))
         self.num_envs, self.local, self.workers = len(make_env), len(blocks[0]), []
-        # fork starts a worker in a fraction of a second; spawn re-imports the main module, torch and all
-        # (over a second), but is the safe choice off Linux
-        ctx = multiprocessing.get_context("fork" if sys.platform == "linux" else "spawn")
+        ctx = worker_context()
         for block in blocks[1:]:
             conn, child = ctx.Pipe()
             proc = ctx.Process(target=_work, args=(child, make_env[block[0]:block[-1] + 1]), daemon=True)

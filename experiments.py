@@ -21,12 +21,11 @@ import os
 import shutil
 import statistics
 import subprocess
-import sys
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import asdict, dataclass, replace
-from multiprocessing import get_context
 from pathlib import Path
 
+import envs
 import gspd
 
 # PPO logs the variance of its constraint-gradient estimate (the N sweep plots it; training is unchanged).
@@ -178,10 +177,7 @@ def run_all(cfgs: list[gspd.Config], workers: int, ray_address: str | None, reco
         remote = ray.remote(num_cpus=1)(run_one)
         fresh = ray.get([remote.remote(job, str(records), eval_episodes) for job in todo])
     else:
-        # fork starts each worker at once, with this process's imports; spawn re-imports torch in each (seconds)
-        # and is the safe choice off Linux, as in envs.Lockstep
-        ctx = get_context("fork" if sys.platform == "linux" else "spawn")
-        with ProcessPoolExecutor(min(workers, len(todo)), mp_context=ctx) as pool:
+        with ProcessPoolExecutor(min(workers, len(todo)), mp_context=envs.worker_context()) as pool:
             fresh = list(pool.map(run_one, todo, [str(records)] * len(todo), [eval_episodes] * len(todo)))
     fresh = iter(fresh)
     return [done[i] if i in done else next(fresh) for i in range(len(cfgs))]

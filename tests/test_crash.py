@@ -1,6 +1,5 @@
 """A run folder survives a crash: kill -9, a torn last line, a damaged checkpoint; none needs hand repair."""
 import csv
-import multiprocessing
 import os
 import shutil
 import signal
@@ -8,6 +7,7 @@ import signal
 import pytest
 from click.testing import CliRunner
 
+import envs
 import gspd
 
 pytestmark = pytest.mark.xdist_group("crash")  # the tests share one killed run: one worker runs them all
@@ -18,7 +18,7 @@ NAME = "ball-run-N5-ppo-s0"
 
 
 def killed_run(args):
-    """gspd's CLI in a process of its own (forked: it starts with this process's imports) that checkpoints every
+    """gspd's CLI in a process of its own (started as gspd starts its workers: forked on Linux) that checkpoints every
     4 episodes and kills itself with SIGKILL, as `kill -9` would, right after the rows of episode 10 are written:
     two batches after its checkpoint at episode 8."""
     gspd.CHECKPOINT_EVERY = 4
@@ -47,7 +47,7 @@ def runs(tmp_path_factory):
     """An uninterrupted run, and the same run killed with SIGKILL after its checkpoint at episode 8."""
     tmp = tmp_path_factory.mktemp("crash")
     assert CliRunner().invoke(gspd.cli, [*ARGS, "--out", str(tmp / "straight")]).exit_code == 0
-    proc = multiprocessing.get_context("fork").Process(target=killed_run, args=([*ARGS, "--out", str(tmp / "killed")],))
+    proc = envs.worker_context().Process(target=killed_run, args=([*ARGS, "--out", str(tmp / "killed")],))
     proc.start()
     proc.join(120)
     assert proc.exitcode == -signal.SIGKILL
