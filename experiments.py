@@ -28,10 +28,9 @@ from pathlib import Path
 import envs
 import gspd
 
-# PPO logs the variance of its constraint-gradient estimate (the N sweep plots it; training is unchanged).
-# TD3 takes one gradient step per 4 env steps: at the default of 1 per step a 600k-step car-reach run costs
-# about 11 minutes on this 2-core machine (885 steps/s, make bench-train), against 6.5 at 0.25 (docs/learner.md).
-AGENT_OPT = {"ppo": ("measure_g_grad=true",), "td3": ("updates_per_step=0.25",)}
+# A grid adds only measurements to the learner a single run gets: PPO logs the variance of its constraint-gradient
+# estimate (the N sweep plots it; training is unchanged, tested).
+AGENT_OPT = {"ppo": ("measure_g_grad=true",), "td3": ()}
 EVAL_EPISODES = 200  # per run, from start states the training never saw (--eval-episodes)
 CURVE_POINTS = 300   # a record keeps every k-th episode's running averages and lam, k = episodes // CURVE_POINTS
 CURVES = ("episode", "avg_return", "avg_safety", "avg_cost", "lam")
@@ -117,8 +116,10 @@ def read_record(path: Path) -> Run | None:
 
 
 def same_run(a: gspd.Config, b: gspd.Config) -> bool:
-    """Whether two configs make the same run: where it is written, how it is shown and stepped is not the run."""
-    return replace(a, out=b.out, live=b.live, vector=b.vector) == b
+    """Whether two configs make the same run: where it is written, how it is shown and stepped is not the run, nor
+    whether an agent option is spelled out or is the default."""
+    return (replace(a, out=b.out, live=b.live, vector=b.vector, agent_opt=b.agent_opt) == b
+            and a.agent_config() == b.agent_config())
 
 
 def check_record(path: Path, run: Run, cfg: gspd.Config, eval_episodes: int) -> None:

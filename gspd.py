@@ -48,9 +48,11 @@ from agents import PPO, TD3, PPOConfig, TD3Config
 from watch import Film, Reporter
 
 ALGOS = ("ppo", "td3")
-DUALS = ("sgd", "pid")
+DUALS = ("sgd", "pid", "bounded")
 DUAL_ON = ("episode", "count")
 VECTORS = ("sync", "async", "auto")
+LAM_LR = {"sgd": 0.2, "pid": 0.2, "bounded": 0.04}  # eta_lam by --dual (docs/learner.md)
+T_CLIP = 2.0  # the bounded dual's integral steps by at most this many standard errors times eta_lam
 ASYNC_WINS = ("car-run", "car-circle")  # where --vector async beat sync in training, every bench run (docs/speed.md)
 
 
@@ -72,11 +74,12 @@ class Config:
     unconstrained: bool = field(default=False, metadata={"help": "Keep lam at 0 and make no dual steps: plain RL, the paper's upper bound on return."})
     delta: float = field(default=0.05, metadata={"help": "Allowed failure probability: the target is P(episode safe) >= 1 - delta (the paper: 0.05)."})
     lam0: float = field(default=0.0, metadata={"help": "Initial dual variable lam^0 (the paper: 0)."})
-    lam_lr: float = field(default=0.2, metadata={"help": "Dual step size eta_lam of Algorithm 1, line 10, for lam in units of the reward's scale ((1 - gamma) * sigma_G; --agent-opt lam_in_reward_units=0 makes lam raw, the paper's). Not given in the paper; chosen by experiment, see docs/learner.md."})
+    lam_lr: float | None = field(default=None, metadata={"help": "Dual step size eta_lam, for lam in units of the reward's scale (docs/learner.md) [default: 0.2 for sgd and pid, 0.04 for bounded]. Not given in the paper."})
     lam_max: float | None = field(default=None, metadata={"help": "Optional cap on lam, so a run that cannot be made safe does not blow up [default: no cap]."})
     dual_on: str = field(default="episode", metadata={"help": "What the dual step measures. episode: Algorithm 1, line 10, on the episode's safety S. count: problem (5)'s own constraint, the episode's window violations V = (T - N) - sum_t g_t against a --budget: lam <- [lam + eta_lam * (V - budget) / (T - N)]_+; with N = 0, V is the episode's cost and this is the CMDP of eq. (4), PPO-Lagrangian's dual."})
     budget: float | None = field(default=None, metadata={"help": "With --dual-on count: the allowed expected window violations per episode, E[V] <= budget (with N = 0, the expected cost per episode) [default: delta, Theorem 2's threshold sum_t E[g_t] >= T - N - delta, which implies P(S = 1) >= 1 - delta]."})
-    dual: str = field(default="pid", metadata={"help": "Dual update: sgd is the paper's projected step (Algorithm 1, line 10); pid adds proportional and derivative terms on a running average of S (Stooke et al., 2020), with the paper's step as its integral term, so lam does not wind up (docs/learner.md)."})
+    dual: str = field(default="pid", metadata={"help": "Dual update. sgd: the paper's step (Algorithm 1, line 10). pid: that step as the integral of a PID controller on a running average of S (Stooke et al., 2020). bounded: the PID with an integral that steps by the t-statistic of the last --dual-window errors, clipped to +-2, so it falls as fast as it rises (docs/learner.md)."})
+    dual_window: int = field(default=100, metadata={"help": "bounded dual: the episodes whose errors set the integral's step."})
     pid_kp: float = field(default=10.0, metadata={"help": "PID dual: gain on the error (1 - delta) - S_avg."})
     pid_kd: float = field(default=0.0, metadata={"help": "PID dual: gain on the error's rise since the last episode."})
     pid_avg: float = field(default=0.95, metadata={"help": "PID dual: S_avg <- pid_avg * S_avg + (1 - pid_avg) * S, about 1/(1 - pid_avg) episodes."})
@@ -98,6 +101,9 @@ class Config:
         need(0 <= self.N < self.horizon, f"N must be in 0..{self.horizon - 1} (horizon-1, or the letter T); got {self.N}")
         need(0 < self.delta < 1, f"delta must be in the open interval (0, 1); got {self.delta}")
         need(0 <= self.pid_avg < 1, f"pid_avg must be in [0, 1); got {self.pid_avg}")
+        if self.lam_lr is None:  # resolved once, so config.json records what ran
+            object.__setattr__(self, "lam_lr", LAM_LR[self.dual])
+        need(self.dual_window >= 2, f"dual_window must be >= 2 (a t-statistic needs two errors); got {self.dual_window}")
         for name in ("lam0", "lam_lr", "pid_kp", "pid_kd"):
             need(getattr(self, name) >= 0, f"{name} must be >= 0; got {getattr(self, name)}")
         need(self.lam_max is None or self.lam_max >= self.lam0, f"lam_max must be >= lam0 ({self.lam0}); got {self.lam_max}")
@@ -183,6 +189,17 @@ def dual_step(lam: float, error: float, lr: float, lam_max: float | None = None)
     return lam if lam_max is None else min(lam, lam_max)
 
 
+def t_statistic(errors) -> float:
+    """mean * sqrt(n) / sample std of n errors: the mean error in standard errors. With no spread it is +-inf by
+    the mean's sign (0 for a mean of 0): n identical errors leave no doubt about the direction."""
+    n = len(errors)
+    mean = sum(errors) / n
+    var = sum((e - mean) ** 2 for e in errors) / (n - 1) if n > 1 else 0.0
+    if var <= 1e-24 * max(1.0, mean * mean):  # no spread, up to rounding
+        return math.copysign(math.inf, mean) if mean != 0 else 0.0
+    return mean * math.sqrt(n) / math.sqrt(var)
+
+
 class Dual:
     """The dual variable lam, stepped once per finished episode (Algorithm 1, lines 9-10).
 
@@ -204,13 +221,23 @@ class Dual:
     The P term raises lam at once while episodes are unsafe and takes it back as soon as they are safe,
     so the integral need not carry the whole response; the D term reacts only to safety falling.
     With Kp = Kd = 0, lam = I: exactly the sgd step.
+    bounded: the PID with an integral whose step does not depend on how far the error can go in each direction:
+        I     <- [I + eta * clip(t, -2, 2)]_+    t: the t-statistic of the last M errors (--dual-window),
+                                                 mean * sqrt(M) / their sample std (`t_statistic`)
+    The paper's error on S lies in [-delta, 1 - delta], so its sgd step falls 19 times slower than it rises
+    (delta = 0.05): a lam that rose while the policy was still learning to be safe stays high for thousands
+    of episodes after. t measures the error in its own standard errors instead: a window of clearly unsafe
+    episodes raises I by 2 * eta per episode, a window of clearly safe ones lowers it by as much, and near
+    the target the step shrinks with the evidence. The fixed point is the sgd step's, a mean error of 0.
+    The same holds for the count, whose error's scale (1 / (T - N), the cost's spread) cancels in t.
     """
 
     def __init__(self, cfg: Config):
         self.cfg, self.integral = cfg, cfg.lam0
         self.avg = cfg.budget if cfg.dual_on == "count" else 1.0 - cfg.delta  # x_avg starts with no error
-        self.kp, self.kd = (cfg.pid_kp, cfg.pid_kd) if cfg.dual == "pid" else (0.0, 0.0)
+        self.kp, self.kd = (cfg.pid_kp, cfg.pid_kd) if cfg.dual != "sgd" else (0.0, 0.0)
         self.lam = 0.0 if cfg.unconstrained else cfg.lam0
+        self.errors = deque(maxlen=cfg.dual_window)  # the last M errors, for the bounded dual's t
 
     def error(self, x: float) -> float:
         if self.cfg.dual_on == "count":
@@ -223,7 +250,9 @@ class Dual:
         if cfg.unconstrained:  # lam stays 0: plain RL
             return self.lam
         x = (cfg.horizon - cfg.N) - g_sum if cfg.dual_on == "count" else S
-        self.integral = dual_step(self.integral, self.error(x), cfg.lam_lr, cfg.lam_max)
+        self.errors.append(self.error(x))
+        step = min(max(t_statistic(self.errors), -T_CLIP), T_CLIP) if cfg.dual == "bounded" else self.errors[-1]
+        self.integral = dual_step(self.integral, step, cfg.lam_lr, cfg.lam_max)
         error_before = self.error(self.avg)
         self.avg = cfg.pid_avg * self.avg + (1.0 - cfg.pid_avg) * x
         error = self.error(self.avg)
@@ -232,10 +261,11 @@ class Dual:
         return self.lam
 
     def state_dict(self) -> dict:
-        return {"integral": self.integral, "avg": self.avg, "lam": self.lam}
+        return {"integral": self.integral, "avg": self.avg, "lam": self.lam, "errors": list(self.errors)}
 
     def load_state_dict(self, d: dict) -> None:
         self.integral, self.lam = d["integral"], d["lam"]
+        self.errors.extend(d.get("errors", ()))  # checkpoints from before the bounded dual keep none
         self.avg = d["avg"] if "avg" in d else d["s_avg"]  # checkpoints from before the count dual name it s_avg
 
 
@@ -565,38 +595,48 @@ def config_from_json(saved: dict) -> Config:
     return replace(cfg, agent_opt=cfg.agent_opt + changed) if changed else cfg
 
 
-def evaluate(cfg: Config, run_dir: Path, episodes: int, film: Film | None = None) -> dict:
-    """Run the saved policy deterministically on fresh start states; exact bound on P(episode safe).
+def evaluate(cfg: Config, run_dir: Path, episodes: int, film: Film | None = None, film_stochastic: bool = False) -> dict:
+    """Run the saved policy on fresh start states, deterministically and as it was trained; exact bounds on
+    P(episode safe) for each.
 
+    The deterministic policy acts by its mean action (TD3: without exploration noise). The stochastic one samples
+    its actions as in training, from noise seeded by the run's seed (purpose 2 of `episode_seed`), so it is
+    reproducible; the paper's training statistic measures this policy. Both play the same start states, so they
+    differ only by the noise. The result is the deterministic one's, with the stochastic one's under "stochastic".
     On a Reach task it also counts the goals reached: the steps that pay more than half of envs.GOAL_BONUS.
-    With a `film`, the envs of its episodes render too, all in this process: the visual-only markers
-    leave the physics bit-identical, and filming inside the batch keeps the policy's batched arithmetic,
-    so the film shows exactly the episodes evaluated.
+    With a `film` (of the stochastic evaluation if `film_stochastic`), the envs of its episodes render too, all in
+    this process: the visual-only markers leave the physics bit-identical, and filming inside the batch keeps the
+    policy's batched arithmetic, so the film shows exactly the episodes evaluated.
     """
     torch.set_num_threads(1)
-    rets, costs, safes, goals = [], [], [], []
     with make_envs(cfg, min(cfg.num_envs, episodes), render=film.episodes if film else 0) as vec:
         agent = make_agent(cfg, vec.observation_space.shape[0], vec.action_space.shape[0])
         ckpt = load_checkpoint(run_dir, agent)
-        for k in range(0, episodes, cfg.num_envs):
-            n = min(cfg.num_envs, episodes - k)  # the last batch runs only the episodes left
-            filming = film.batch(vec.envs[:n], k, ckpt["lam"]) if film else None
-            batch_goals = np.zeros(n, dtype=int)
+        results = {}
+        for stochastic in (False, True):
+            if stochastic:
+                agent.seed_noise(episode_seed(cfg.seed, 2, 0))
+            rets, costs, safes, goals = [], [], [], []
+            for k in range(0, episodes, cfg.num_envs):
+                n = min(cfg.num_envs, episodes - k)  # the last batch runs only the episodes left
+                filming = film.batch(vec.envs[:n], k, ckpt["lam"]) if film and stochastic == film_stochastic else None
+                batch_goals = np.zeros(n, dtype=int)
 
-            def on_step(t, r, c):
-                batch_goals[:] += r > envs.GOAL_BONUS / 2
-                if filming is not None:
-                    filming(t, r, c)
-            ret, cost, S, _, _ = rollout(vec, agent, [episode_seed(cfg.seed, 1, k + i) for i in range(n)], True, cfg.N,
-                                         on_step=on_step)
-            rets += list(ret); costs += list(cost); safes += list(S); goals += list(batch_goals)
-    k_safe = int(np.sum(safes))
-    res = {"episodes": episodes, "return_mean": float(np.mean(rets)), "cost_mean": float(np.mean(costs)),
-           "safe_rate": k_safe / episodes, "safe_rate_lower95": clopper_pearson_lower(k_safe, episodes),
-           "target": 1 - cfg.delta}
-    if cfg.env.endswith("-reach"):
-        res |= {"goals_per_episode": float(np.mean(goals)), "episodes_with_goal": float(np.mean(np.array(goals) > 0))}
-    return res
+                def on_step(t, r, c):
+                    batch_goals[:] += r > envs.GOAL_BONUS / 2
+                    if filming is not None:
+                        filming(t, r, c)
+                ret, cost, S, _, _ = rollout(vec, agent, [episode_seed(cfg.seed, 1, k + i) for i in range(n)],
+                                             not stochastic, cfg.N, on_step=on_step)
+                rets += list(ret); costs += list(cost); safes += list(S); goals += list(batch_goals)
+            k_safe = int(np.sum(safes))
+            res = {"episodes": episodes, "return_mean": float(np.mean(rets)), "cost_mean": float(np.mean(costs)),
+                   "safe_rate": k_safe / episodes, "safe_rate_lower95": clopper_pearson_lower(k_safe, episodes),
+                   "target": 1 - cfg.delta}
+            if cfg.env.endswith("-reach"):
+                res |= {"goals_per_episode": float(np.mean(goals)), "episodes_with_goal": float(np.mean(np.array(goals) > 0))}
+            results[stochastic] = res
+    return {**results[False], "stochastic": results[True]}
 
 
 # ---------------------------------------------------------------------------------------------- the CLI
@@ -704,12 +744,17 @@ def check_output(path: Path, suffixes: tuple[str, ...], hint: str) -> None:
               help="Also write the evaluation's first episodes as an animated GIF to this file (*.gif).")
 @click.option("--gif-episodes", type=click.IntRange(min=1), default=1, show_default=True,
               help="Episodes in the GIF, at most --episodes.")
-def eval_cmd(run_dir, episodes, gif, gif_episodes):
-    """Run a saved policy deterministically and bound its probability of a safe episode.
+@click.option("--stochastic", is_flag=True, help="Film the stochastic evaluation for --gif instead of the deterministic one.")
+def eval_cmd(run_dir, episodes, gif, gif_episodes, stochastic):
+    """Run a saved policy twice, by its mean action and sampling its actions as in training, and bound each one's
+    probability of a safe episode.
 
-    The Clopper-Pearson 95% lower bound answers "is this policy (1 - delta)-safe?" honestly: the
-    training's running averages mix many policies and carry no confidence. --gif shows the policy
-    at work: every second step of its first episode(s), with a caption that turns red on unsafe steps.
+    The stochastic policy is the one that was trained, and the one the training's safety measures; the
+    deterministic one is what a deployment would usually run. Both play the same fresh start states, and the
+    noise is seeded by the run's seed, so eval gives the same numbers every time. The Clopper-Pearson 95% lower
+    bound answers "is this policy (1 - delta)-safe?" honestly: the training's running averages mix many policies
+    and carry no confidence. --gif shows the policy at work: every second step of its first episode(s), with a
+    caption that turns red on unsafe steps.
     """
     if not (run_dir / "checkpoint.pt").is_file() or not (run_dir / "config.json").is_file():
         raise click.BadParameter(f"no checkpoint.pt and config.json in {run_dir}", param_hint="RUN_DIR")
@@ -717,23 +762,27 @@ def eval_cmd(run_dir, episodes, gif, gif_episodes):
         check_output(gif, (".gif",), "--gif")
         if gif_episodes > episodes:
             raise click.BadParameter(f"must be in 1..{episodes} (--episodes); got {gif_episodes}", param_hint="--gif-episodes")
+    elif stochastic:
+        raise click.BadParameter("picks the evaluation that --gif films; give --gif too", param_hint="--stochastic")
     cfg = load_config(run_dir)
     film = Film(cfg, gif_episodes) if gif else None
     try:
-        res = evaluate(cfg, run_dir, episodes, film)
+        res = evaluate(cfg, run_dir, episodes, film, film_stochastic=stochastic)
     except envs.WorkerError as e:
         raise click.ClickException(str(e))
     (run_dir / "eval.json").write_text(json.dumps(res, indent=2))
-    verdict = ("meets, with 95% confidence," if res["safe_rate_lower95"] >= res["target"] else
-               "falls short of" if res["safe_rate"] < res["target"] else "does not demonstrate")
-    goals = (f", {res['goals_per_episode']:.2f} goals per episode ({res['episodes_with_goal']:.0%} of episodes reach one)"
-             if "goals_per_episode" in res else "")
-    click.echo(f"{cfg.name}, {episodes} episodes: return {res['return_mean']:.2f}, cost {res['cost_mean']:.2f}{goals}, "
-               f"safe {res['safe_rate']:.3f} (95% lower bound {res['safe_rate_lower95']:.3f}): "
-               f"{verdict} the target 1 - delta = {res['target']:.2f}")
+    for kind, r in (("deterministic", res), ("stochastic", res["stochastic"])):
+        verdict = ("meets, with 95% confidence," if r["safe_rate_lower95"] >= r["target"] else
+                   "falls short of" if r["safe_rate"] < r["target"] else "does not demonstrate")
+        goals = (f", {r['goals_per_episode']:.2f} goals per episode ({r['episodes_with_goal']:.0%} of episodes reach one)"
+                 if "goals_per_episode" in r else "")
+        click.echo(f"{cfg.name}, {episodes} episodes, {kind}: return {r['return_mean']:.2f}, cost {r['cost_mean']:.2f}"
+                   f"{goals}, safe {r['safe_rate']:.3f} (95% lower bound {r['safe_rate_lower95']:.3f}): "
+                   f"{verdict} the target 1 - delta = {r['target']:.2f}")
     if film:
         frames = film.save(gif)
-        click.echo(f"{gif}: episode(s) 1..{gif_episodes}, {frames} frames, {gif.stat().st_size / 1024:.0f} KB")
+        click.echo(f"{gif}: the {'stochastic' if stochastic else 'deterministic'} episode(s) 1..{gif_episodes}, "
+                   f"{frames} frames, {gif.stat().st_size / 1024:.0f} KB")
 
 
 PLOT_FORMATS = (".png", ".svg", ".pdf")
@@ -781,7 +830,7 @@ def grid_options(func):
         click.option("--seeds", default="0,1,2", show_default=True, callback=comma_list(int), help="Seeds, comma-separated."),
         click.option("--episodes", type=click.IntRange(min=1), default=3000, show_default=True, help="Episodes per run."),
         click.option("--horizon", type=click.IntRange(min=1), default=200, show_default=True, help="Episode length T."),
-        click.option("--lam-lr", type=click.FloatRange(min=0), default=Config.lam_lr, show_default=True, help="Dual step size."),
+        click.option("--lam-lr", type=click.FloatRange(min=0), default=None, help="Dual step size [default: the dual's, as for a single run]."),
         click.option("--workers", type=click.IntRange(min=1), default=os.cpu_count(), show_default=True,
                      help="Local worker processes, one torch thread each."),
         click.option("--ray", "ray_address", default=None, help="Run on Ray instead: 'auto' or a cluster address."),

@@ -202,6 +202,10 @@ class PPO:
         self.updates = 0
         self._sampled: np.ndarray | None = None  # the last unclipped sample, for store()
 
+    def seed_noise(self, seed: int) -> None:
+        """Re-seed the action noise (and the shuffling), e.g. for a reproducible stochastic evaluation."""
+        self.gen.manual_seed(seed)
+
     def reward_scale(self) -> float:
         """σ_G, the running std of r's discounted returns that divides r for its critic (1 without scaling)."""
         return self.ret_rms.std() if self.cfg.scale_reward else 1.0

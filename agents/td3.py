@@ -48,7 +48,7 @@ class TD3Config:
     expl_noise: float = field(default=0.1, metadata={"help": "std σ of the Gaussian exploration noise"})
     warmup_steps: int = field(default=10_000, metadata={"help": "transitions of uniform random actions before learning"})
     buffer_size: int = field(default=1_000_000, metadata={"help": "replay capacity; the oldest are overwritten"})
-    updates_per_step: float = field(default=1.0, metadata={"help": "gradient steps per stored transition"})
+    updates_per_step: float = field(default=0.25, metadata={"help": "gradient steps per stored transition (one per 4: half the time of one per step, docs/learner.md)"})
     lam_in_reward_units: bool = field(default=True, metadata={"help": "λ weighs g in units of the reward's scale: the actor maximises r + λ·(1 − γ)·σ_G·g"})
 
 
@@ -148,6 +148,10 @@ class TD3:
         self.stored += len(obs)
         if self.ready():  # learning starts after the warm-up, one step per transition from then on
             self.credit += self.cfg.updates_per_step * len(obs)
+
+    def seed_noise(self, seed: int) -> None:
+        """Re-seed the exploration noise (and the minibatches), e.g. for a reproducible stochastic evaluation."""
+        self.rng = np.random.default_rng(seed)
 
     def ready(self) -> bool:
         return self.stored >= self.cfg.warmup_steps

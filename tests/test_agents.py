@@ -75,8 +75,8 @@ def same(a: list[torch.Tensor], b: list[torch.Tensor]) -> bool:
 
 SMALL_PPO = PPOConfig(rollout_steps=40)
 QUICK_PPO = PPOConfig(rollout_steps=40, update_epochs=2, num_minibatches=4)  # where the test is not about learning
-SMALL_TD3 = TD3Config(hidden=64, batch_size=64, warmup_steps=400, buffer_size=10_000)
-QUICK_TD3 = replace(SMALL_TD3, updates_per_step=0.25)  # the same: a gradient step per 4 transitions
+SMALL_TD3 = TD3Config(hidden=64, batch_size=64, warmup_steps=400, buffer_size=10_000, updates_per_step=1.0)
+QUICK_TD3 = replace(SMALL_TD3, updates_per_step=0.25)  # the default: a gradient step per 4 transitions
 
 
 # ---- GAE ---------------------------------------------------------------------------------------

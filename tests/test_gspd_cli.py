@@ -47,6 +47,12 @@ def test_cli_trains_writes_its_files_and_evaluates(tmp_path, algo):
     assert ev["episodes"] == 4 and 0 <= ev["safe_rate_lower95"] <= ev["safe_rate"] <= 1
     assert "goals_per_episode" not in ev  # Reach tasks only
     assert "95% lower bound" in res.output
+    # and the policy as it was trained, its sampled actions seeded: the same numbers again, other episodes
+    sto = ev["stochastic"]
+    assert sto["episodes"] == 4 and 0 <= sto["safe_rate_lower95"] <= sto["safe_rate"] <= 1
+    assert sto["return_mean"] != ev["return_mean"] and "stochastic: return" in res.output
+    assert CliRunner().invoke(gspd.cli, ["eval", str(run_dir), "--episodes", "4"]).exit_code == 0
+    assert json.loads((run_dir / "eval.json").read_text()) == ev
 
 
 def test_eval_counts_goals_on_a_reach_task(tmp_path):
@@ -117,8 +123,9 @@ def test_resume_and_eval_of_what_is_not_a_run(tmp_path):
     # 3 + a narrower last one after it
     ([*TINY, *QUICK_PPO, "--horizon", "40", "--episodes", "13"], 6),
     ([*TINY, *QUICK_PPO, "--vector", "async"], 4),
-    ([*TINY, *QUICK_PPO, "--dual-on", "count", "--N", "0", "--budget", "0.5", "--lam0", "1"], 4)],
-    ids=["ppo", "td3", "ppo-sgd", "ppo-horizon-40", "ppo-async", "ppo-count-dual"])
+    ([*TINY, *QUICK_PPO, "--dual-on", "count", "--N", "0", "--budget", "0.5", "--lam0", "1"], 4),
+    ([*TINY, *QUICK_PPO, "--dual", "bounded", "--dual-window", "3", "--lam0", "1"], 4)],  # its window is resumed too
+    ids=["ppo", "td3", "ppo-sgd", "ppo-horizon-40", "ppo-async", "ppo-count-dual", "ppo-bounded"])
 def test_sigint_then_resume_equals_an_uninterrupted_run(tmp_path, monkeypatch, args, cut):
     args = ["--env", "ball-run", *args]
     assert run(args, tmp_path / "straight").exit_code == 0
@@ -177,7 +184,7 @@ def test_episodes_runs_exactly_that_many_and_a_narrower_last_batch_is_not_learne
         return rollout(vec, agent, seeds, *args, **kwargs)
     monkeypatch.setattr(gspd, "rollout", rollout_counting_envs)
     assert CliRunner().invoke(gspd.cli, ["eval", str(five), "--episodes", "3"]).exit_code == 0
-    assert widths == [2, 1] and json.loads((five / "eval.json").read_text())["episodes"] == 3
+    assert widths == [2, 1] * 2 and json.loads((five / "eval.json").read_text())["episodes"] == 3
 
 
 def test_divergence_guard_watches_actions_losses_once_finite_and_parameters():
@@ -202,7 +209,7 @@ def test_divergence_guard_watches_actions_losses_once_finite_and_parameters():
 
 @pytest.mark.parametrize("algo, lr", [([], 1e3), (TD3_TINY, 1e6)], ids=["ppo", "td3"])
 def test_a_diverging_run_ends_with_one_message_and_exit_code_1(tmp_path, algo, lr):
-    res = run(["--env", "ball-run", *TINY, *algo, "--agent-opt", f"lr={lr}"], tmp_path)
+    res = run(["--env", "ball-run", *TINY, *algo, "--agent-opt", f"lr={lr}", *(["--agent-opt", "updates_per_step=1"] if algo else [])], tmp_path)
     assert res.exit_code == 1 and "Traceback" not in res.output, res.output
     run_dir = tmp_path / f"ball-run-N5-{'td3' if algo else 'ppo'}-s0"
     message = res.output.split("Error: ")[1]

@@ -4,13 +4,14 @@ Convention (as in gspd.py): an episode has T steps t = 0..T-1, so N ranges over 
 has T - N terms. Theorem 2's bound, eq. (8), then reads P(S = 1) >= 1 - (T - N) + sum_t E[g_t].
 """
 import itertools
+import math
 
 import numpy as np
 import pytest
 
 from dataclasses import replace
 
-from gspd import Config, Dual, clopper_pearson_lower, dual_step, safety_window, window_step
+from gspd import Config, Dual, clopper_pearson_lower, dual_step, safety_window, t_statistic, window_step
 
 T = 7
 SEQUENCES = np.array(list(itertools.product([0, 1], repeat=T)), dtype=bool)  # all 2^T indicator sequences
@@ -144,6 +145,48 @@ def test_pid_dual_responds_at_once_and_lets_go_at_once():
     for _ in range(6):  # safe again: the P term falls with S_avg, the D term is 0 once safety rises
         pid.step(1.0, 0.0)
     assert pid.lam < pid.integral + 2.0 * 0.05 * 1.0 and pid.lam < 0.1
+
+
+def test_t_statistic_by_hand_and_without_spread():
+    assert t_statistic([0.95, -0.05]) == pytest.approx(0.45 * 2 ** 0.5 / 0.5 ** 0.5)   # mean 0.45, sample var 0.5
+    assert t_statistic([-0.05] * 4) == -math.inf and t_statistic([0.3]) == math.inf and t_statistic([0.0, 0.0]) == 0.0
+    errors = [0.95, -0.05, -0.05, 0.95, -0.05]
+    assert t_statistic([e / 200 for e in errors]) == pytest.approx(t_statistic(errors))  # the count's 1/(T - N) cancels
+
+
+def test_bounded_dual_step_by_step():
+    """I <- [I + eta * clip(t, -2, 2)]_+ over a window of the last 3 errors, without the P term."""
+    dual = Dual(Config(dual="bounded", lam_lr=0.1, pid_kp=0.0, dual_window=3))
+    steps = [dual.step(S, 195.0) for S in (0.0, 1.0, 1.0, 1.0, 1.0)]
+    # errors 0.95 | 0.95, -0.05 (t = 0.9) | 0.95, -0.05, -0.05 (t = 0.85) | three -0.05 (t = -inf) | again
+    assert steps == pytest.approx([0.2, 0.2 + 0.09, 0.2 + 0.09 + 0.085, 0.375 - 0.2, 0.0])
+    assert dual.integral == 0.0 and list(dual.errors) == pytest.approx([-0.05] * 3)
+
+
+def test_bounded_dual_falls_as_fast_as_it_rises_and_keeps_the_sgd_steps_fixed_point():
+    up, down = Dual(Config(dual="bounded", pid_kp=0.0)), Dual(Config(dual="bounded", pid_kp=0.0, lam0=10.0))
+    sgd_down = Dual(Config(dual="sgd", lam0=10.0))
+    rise = [up.step(0.0, 0.0) for _ in range(50)][-1]
+    fall = 10.0 - [down.step(1.0, 195.0) for _ in range(50)][-1]
+    assert rise == pytest.approx(fall) == pytest.approx(50 * 2 * Config(dual="bounded").lam_lr)
+    sgd_up = Dual(Config(dual="sgd"))
+    sgd_rise, sgd_fall = [sgd_up.step(0.0, 0.0) for _ in range(50)][-1], 10.0 - [sgd_down.step(1.0, 195.0) for _ in range(50)][-1]
+    assert sgd_rise == pytest.approx(19 * sgd_fall)  # the paper's step falls 19 times slower than it rises
+    # at the target rate, one unsafe episode in 20, the window's mean error is 0: no drift
+    dual = Dual(Config(dual="bounded", pid_kp=0.0, lam0=5.0, dual_window=20))
+    lams = [dual.step(float(k % 20 != 0), 195.0) for k in range(400)]
+    assert lams[-1] == pytest.approx(lams[-21], abs=1e-9) and 4.0 < min(lams[40:]) <= max(lams[40:]) < 6.5
+
+
+def test_bounded_count_dual_reaches_for_its_budget_at_the_speed_of_the_dual_on_S():
+    """The CMDP's sgd step near its budget is eta * (C - d) / T: tiny. The bounded step does not depend on the scale."""
+    cfg = dict(N=0, dual_on="count", pid_kp=0.0)
+    costs = [0, 0, 0, 2, 0, 0, 0, 0, 0, 1] * 10   # mean 0.3 > d = 0.05
+    sgd, bounded = Dual(Config(**cfg, dual="sgd")), Dual(Config(**cfg, dual="bounded"))
+    lam_sgd = [sgd.step(float(c == 0), 200.0 - c) for c in costs][-1]
+    lam_bounded = [bounded.step(float(c == 0), 200.0 - c) for c in costs][-1]
+    assert lam_sgd == pytest.approx(0.2 * (0.3 - 0.05) * 100 / 200, rel=0.01)   # about 0.025 after 100 episodes
+    assert lam_bounded > 3.0 > 100 * lam_sgd
 
 
 def test_unconstrained_dual_stays_at_zero():

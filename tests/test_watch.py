@@ -41,6 +41,10 @@ def test_eval_gif_films_the_evaluated_episodes_deterministically(runs, tmp_path)
         assert res.exit_code == 0, res.output
         assert json.loads((run_dir / "eval.json").read_text()) == plain  # filming changes no episode
     assert (tmp_path / "a.gif").read_bytes() == (tmp_path / "b.gif").read_bytes()
+    res = cli("eval", run_dir, "--episodes", "4", "--gif", tmp_path / "c.gif", "--gif-episodes", "2", "--stochastic")
+    assert res.exit_code == 0 and "stochastic episode(s)" in res.output, res.output
+    assert json.loads((run_dir / "eval.json").read_text()) == plain  # filming the other evaluation changes none either
+    assert (tmp_path / "c.gif").read_bytes() != (tmp_path / "a.gif").read_bytes()
     with Image.open(tmp_path / "a.gif") as gif:
         # every second step of 2 episodes of 20 steps; the scene at 320 x 240 above the caption
         assert gif.n_frames == 2 * 10 and gif.size == (320, 240 + gspd.Film.CAPTION_H)
@@ -71,6 +75,7 @@ def test_the_caption_turns_red_after_an_unsafe_step():
     (["--gif", "{tmp}/missing/x.gif"], "cannot write"),
     (["--gif", "{tmp}/x.png"], ".gif"),
     (["--gif", "{tmp}/x.gif", "--gif-episodes", "5"], "1..4"),
+    (["--stochastic"], "give --gif too"),
 ])
 def test_eval_gif_bad_input_exits_2_and_writes_nothing(runs, tmp_path, args, expected):
     run_dir = runs / "ball-run-unconstrained-ppo-s0"
