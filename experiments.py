@@ -160,16 +160,25 @@ def run_one(cfg_fields: dict, records: str, eval_episodes: int = EVAL_EPISODES) 
     return read_record(path)
 
 
+class Incomplete(Exception):
+    """A grid drawn from its records alone (--draw-only) lacks some: it names them and draws nothing."""
+
+
 def run_all(cfgs: list[gspd.Config], workers: int, ray_address: str | None, records: Path,
-            train: bool = True, eval_episodes: int = EVAL_EPISODES) -> list[Run | None]:
-    """The runs' records, in order; only the runs without one go to workers. With train=False, None for those."""
+            train: bool = True, eval_episodes: int = EVAL_EPISODES) -> list[Run]:
+    """The runs' records, in order; only the runs without one go to workers. With train=False, a missing record
+    raises Incomplete, so that no table or figure is drawn from part of its grid."""
     records.mkdir(parents=True, exist_ok=True)
     done = {i: run for i, cfg in enumerate(cfgs) if (run := read_record(records / f"{cfg.name}.json")) is not None}
     for i, run in done.items():
         check_record(records / f"{cfgs[i].name}.json", run, cfgs[i], eval_episodes)
     todo = [asdict(cfg) for i, cfg in enumerate(cfgs) if i not in done]
-    if not todo or not train:
-        fresh = [None] * len(todo)
+    if todo and not train:
+        names = [gspd.Config(**job).name for job in todo]
+        raise Incomplete(f"{len(todo)} of {len(cfgs)} runs have no record in {records}: {', '.join(names)}. Nothing "
+                         "was drawn; the same command without --draw-only trains them (or copy their records there)")
+    if not todo:
+        fresh = []
     elif workers == 1 and not ray_address:  # no process to start: run them here, one after another
         fresh = [run_one(job, str(records), eval_episodes) for job in todo]
     elif ray_address:
@@ -218,7 +227,7 @@ def table(envs: list[str], seeds: list[int], N: int, base: dict, workers: int, r
     grid = [(env, name, grid_config(asdict(base_cfg), env, seed, **over))
             for env in envs for name, over in names.items() for seed in seeds]
     runs = run_all([cfg for *_, cfg in grid], workers, ray_address, results / "records", train, eval_episodes)
-    cell = {(env, name): [r for (e, n, _), r in zip(grid, runs) if e == env and n == name and r] for env in envs for name in names}
+    cell = {(env, name): [r for (e, n, _), r in zip(grid, runs) if e == env and n == name] for env in envs for name in names}
     lines = [f"Table 1 over seeds {', '.join(map(str, seeds))}. Return and safety: the paper's statistic, the mean of the",
              f"last 100 running averages over {base_cfg.window} training episodes; per seed, then mean ± std across seeds. Eval: the",
              f"policy run deterministically for {eval_episodes} episodes per seed from new start states, pooled: safe",
@@ -227,14 +236,10 @@ def table(envs: list[str], seeds: list[int], N: int, base: dict, workers: int, r
              "| task | setting | return per seed | return | safety per seed | safety | eval: safe k / n (95 % lower bound) "
              "| eval: return | wall time / run |", "|---|---|---|---|---|---|---|---|---|"]
     for (env, name), members in cell.items():
-        if not members:
-            lines.append(f"| {env} | {name} | – | – | – | – | – | – | – |")
-            continue
-        shown = name + (f" ({len(members)} of {len(seeds)} seeds)" if len(members) < len(seeds) else "")
         returns = " / ".join(f"{r.summary['return_mean']:.1f}{seed_marks(r, members)}" for r in members)
         safeties = " / ".join(f"{r.summary['safety_mean']:.2f}" for r in members)
         k, n, lower = pooled_safety([r.eval for r in members])
-        lines.append(f"| {env} | {shown} | {returns} | {mean_std([r.summary['return_mean'] for r in members])} | "
+        lines.append(f"| {env} | {name} | {returns} | {mean_std([r.summary['return_mean'] for r in members])} | "
                      f"{safeties} | {mean_std([r.summary['safety_mean'] for r in members])} | "
                      f"{k} / {n} = {k / n:.3f} ({lower:.3f}) | {mean_std([r.eval['return_mean'] for r in members])} | "
                      f"{statistics.fmean(r.summary['wall_time_s'] for r in members):.0f} s |")
@@ -242,18 +247,15 @@ def table(envs: list[str], seeds: list[int], N: int, base: dict, workers: int, r
     text = "\n".join(lines) + "\n"
     (results / "table1.md").write_text(text)
     for env in envs:
-        members = [r for name in names for r in cell[env, name]]
-        if members:
-            plot_runs(members, results / f"{env}.png")
+        plot_runs([r for name in names for r in cell[env, name]], results / f"{env}.png")
     return text
 
 
 def claims(cell: dict, envs: list[str], seeds: list[int], gsrl: str) -> str:
-    """The paper's three claims, counted over the task-seeds where every run they compare has a record."""
+    """The paper's three claims, counted over the task-seeds."""
     def count(claim, *names, tie=None):
-        pairs = [[next((r for r in cell[env, name] if r.cfg.seed == seed), None) for name in names]
+        pairs = [[next(r for r in cell[env, name] if r.cfg.seed == seed) for name in names]
                  for env in envs for seed in seeds]
-        pairs = [p for p in pairs if all(p)]
         ties = f" (equal on {sum(tie(*p) for p in pairs)})" if tie else ""
         return f"{sum(claim(*p) for p in pairs)} of {len(pairs)}{ties}"
     safety, ret = (lambda r: r.summary["safety_mean"]), (lambda r: r.summary["return_mean"])
@@ -292,8 +294,7 @@ def frontier(env: str, seeds: list[int], N: int, deltas: list[float], budgets: l
     runs = run_all([cfg for *_, cfg in points], workers, ray_address, results / "records", train, eval_episodes)
     by = {}
     for (method, x, _), run in zip(points, runs):
-        if run:
-            by.setdefault(method, {}).setdefault(x, []).append(run)
+        by.setdefault(method, {}).setdefault(x, []).append(run)
     lines = [f"Return-safety frontier on {env}, seeds {', '.join(map(str, seeds))}: each run's policy evaluated for",
              f"{eval_episodes} episodes; safe rate per seed (its Clopper-Pearson 95 % lower bound), and pooled over the seeds.",
              "Training: the paper's statistic, mean ± std across seeds.", "",
@@ -440,12 +441,10 @@ def sweep(Ns: list[int], seeds: list[int], base: dict, workers: int, ray_address
                    ray_address, results / "records", train, eval_episodes)
     stats = {}  # N -> per seed: return, safety, and over the run's updates: the median relative and absolute
     for (N, _), run in zip(keys, runs):  # variance, and the share of batches whose g was not all zero
-        if run:
-            u = run.updates or {"rel_var": None, "var": None, "with_signal": 0.0}  # TD3 measures none
-            stats.setdefault(N, []).append((run.summary["return_mean"], run.summary["safety_mean"],
-                                            np.nan if u["rel_var"] is None else u["rel_var"],
-                                            np.nan if u["var"] is None else u["var"], u["with_signal"]))
-    Ns = [N for N in Ns if N in stats]
+        u = run.updates or {"rel_var": None, "var": None, "with_signal": 0.0}  # TD3 measures none
+        stats.setdefault(N, []).append((run.summary["return_mean"], run.summary["safety_mean"],
+                                        np.nan if u["rel_var"] is None else u["rel_var"],
+                                        np.nan if u["var"] is None else u["var"], u["with_signal"]))
     label = {N: "T" if N == base_cfg.horizon - 1 else str(N) for N in Ns}
     lines = [f"N sweep on {base_cfg.env}, GSRL-N, {len(seeds)} seed(s); mean ± std across seeds. Gradient variance:",
              "median over the run's PPO updates of the per-episode REINFORCE estimate of ∇V_g at the behaviour policy,",

@@ -839,19 +839,23 @@ def grid_options(func):
                      show_default=True, help="Where the tables and PNGs go, and records/: one record per finished run."),
         click.option("--eval-episodes", type=click.IntRange(min=1), default=200, show_default=True,
                      help="Evaluation episodes per run, from start states the training never saw."),
-        click.option("--draw-only", is_flag=True, help="Train nothing: draw the tables and figures from the records "
-                     "there are, a missing run's cell left empty."),
+        click.option("--draw-only", is_flag=True, help="Train nothing: draw the tables and figures from the records; "
+                     "if some are missing, name them and draw nothing."),
     ]):
         func = option(func)
     return func
 
 
 def grid_errors(make):
-    """Run a grid; a record or run folder of another configuration is a usage error (exit 2)."""
+    """Run a grid; a record or run folder of another configuration is a usage error (exit 2), and a --draw-only
+    that lacks records an error that names them (exit 1)."""
+    import experiments
     try:
         return make()
     except ValueError as e:
         raise click.UsageError(str(e))
+    except experiments.Incomplete as e:
+        raise click.ClickException(str(e))
 
 
 @cli.command("table")

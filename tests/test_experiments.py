@@ -3,6 +3,7 @@ workers=1 runs in this process, workers=2 a process pool (the frontier's test; t
 import json
 import shutil
 
+import click
 import pytest
 from click.testing import CliRunner
 
@@ -75,13 +76,17 @@ def test_a_grid_restarted_from_its_records_trains_only_what_is_missing(grid_dir,
     assert stamps(records) == after
 
 
-def test_draw_only_leaves_missing_cells_empty_and_a_record_of_another_configuration_is_an_error(grid_dir, tmp_path):
+def test_draw_only_lacking_records_names_them_and_draws_nothing_and_a_record_of_another_configuration_is_an_error(grid_dir, tmp_path):
     src, _ = grid_dir
     records = tmp_path / "results" / "records"
     records.mkdir(parents=True)
     (records / "ball-run-N3-ppo-s0.json").write_text((src / "results" / "records" / "ball-run-N3-ppo-s0.json").read_text())
-    text = grid(tmp_path, train=False)
-    assert "| ball-run | GSRL-3 | " in text and "| ball-run | PSRL | – |" in text and not (tmp_path / "runs").exists()
+    with pytest.raises(experiments.Incomplete, match=r"4 of 5 runs have no record .*ball-run-unconstrained-ppo-s0, "):
+        grid(tmp_path, train=False)
+    assert sorted(p.name for p in (tmp_path / "results").iterdir()) == ["records"] and not (tmp_path / "runs").exists()
+    with pytest.raises(click.ClickException, match="Nothing was drawn") as error:  # the CLI's answer: exit code 1
+        gspd.grid_errors(lambda: grid(tmp_path, train=False))
+    assert error.value.exit_code == 1
     rec = json.loads((records / "ball-run-N3-ppo-s0.json").read_text())
     rec["config"]["lam_lr"] = 0.5
     (records / "ball-run-N3-ppo-s0.json").write_text(json.dumps(rec))
