@@ -28,8 +28,11 @@ Deliberate differences from [O]:
   move by about 0.1 %. Walls are one compound body per world, and the visual-only parts (puddles,
   goal zone, boundary lines) exist only when rendering.
 """
+import ctypes
+import importlib
 import math
 import multiprocessing
+import os
 import signal
 import sys
 import time
@@ -39,8 +42,36 @@ from pathlib import Path
 
 import gymnasium as gym
 import numpy as np
-import pybullet as p
 import pybullet_data
+
+
+def _quiet_import(name):
+    """Import a module with fds 1 and 2 sent to /dev/null: pybullet's C code prints its build time on import (to
+    stderr in pybullet 3.2.7, to stdout in some other builds), ahead of every command's output, --help's too, and in
+    every spawned worker.
+    The fds, not sys.stdout and sys.stderr, since C writes to them (they are pytest's files under its capture); C's
+    buffers are flushed before the fds come back, so nothing buffered meanwhile comes out later."""
+    for stream in (sys.stdout, sys.stderr):
+        if stream is not None:
+            stream.flush()
+    try:
+        saved = [os.dup(1), os.dup(2)]
+    except OSError:  # no stdout or stderr, so nothing to keep clean
+        return importlib.import_module(name)
+    null = os.open(os.devnull, os.O_WRONLY)
+    try:
+        os.dup2(null, 1)
+        os.dup2(null, 2)
+        return importlib.import_module(name)
+    finally:
+        ctypes.CDLL(None).fflush(None)
+        for fd, copy in zip((1, 2), saved):
+            os.dup2(copy, fd)
+            os.close(copy)
+        os.close(null)
+
+
+p = _quiet_import("pybullet")
 
 ENV_NAMES = ("ball-run", "ball-circle", "ball-reach", "car-run", "car-circle", "car-reach")
 DT = 1 / 60  # env step in seconds, all six tasks (§1)

@@ -18,7 +18,6 @@ from __future__ import annotations
 
 import json
 import os
-import shutil
 import statistics
 import subprocess
 from concurrent.futures import ProcessPoolExecutor
@@ -132,24 +131,36 @@ def check_record(path: Path, run: Run, cfg: gspd.Config, eval_episodes: int) -> 
 
 
 def run_one(cfg_fields: dict, records: str, eval_episodes: int = EVAL_EPISODES) -> Run:
-    """Worker: the run's record, made first if missing: train (or resume) the run, evaluate it, record it."""
+    """Worker: the run's record, made first if missing: train (or resume) the run, evaluate it, record it. A run that
+    another process is training (another grid's, or a single run) is waited for, then its record looked for again."""
     cfg = gspd.Config(**cfg_fields)
     if cfg.vector == "auto":  # every core has a run of the grid already: worker processes would only compete
         cfg = replace(cfg, vector="sync")
     path = Path(records) / f"{cfg.name}.json"
-    run = read_record(path)
-    if run is not None:
-        check_record(path, run, cfg, eval_episodes)
-        return run
     run_dir = Path(cfg.out) / cfg.name
-    if run_dir.exists() and not same_run(gspd.load_config(run_dir), cfg):
+    run = read_record(path)
+    if run is None:
+        with gspd.hold(run_dir, wait=True):
+            run = read_record(path)
+            if run is None:
+                return make_record(cfg, run_dir, path, eval_episodes)
+    check_record(path, run, cfg, eval_episodes)
+    return run
+
+
+def make_record(cfg: gspd.Config, run_dir: Path, path: Path, eval_episodes: int) -> Run:
+    """The record of a run whose folder this process holds: train or resume it unless it finished, evaluate it unless
+    it was, write the record."""
+    if (run_dir / "config.json").is_file() and not same_run(gspd.load_config(run_dir), cfg):
         raise ValueError(f"{run_dir} holds a run of another configuration; pick another --out")
     if (run_dir / "summary.json").is_file():
         summary = json.loads((run_dir / "summary.json").read_text())
     else:
         resume = (run_dir / "checkpoint.pt").is_file()
-        if run_dir.exists() and not resume:  # died before its first checkpoint: nothing to keep
-            shutil.rmtree(run_dir)
+        if not resume:  # died before its first checkpoint: nothing to keep but the lock, which is ours
+            for p in run_dir.iterdir():
+                if p.name != gspd.LOCK:
+                    p.unlink()
         summary = gspd.launch(cfg, run_dir, resume=resume)
     ev_path = run_dir / "eval.json"
     ev = json.loads(ev_path.read_text()) if ev_path.is_file() else {}
@@ -162,12 +173,15 @@ def run_one(cfg_fields: dict, records: str, eval_episodes: int = EVAL_EPISODES) 
 
 def run_all(cfgs: list[gspd.Config], workers: int, ray_address: str | None, records: Path,
             train: bool = True, eval_episodes: int = EVAL_EPISODES) -> list[Run | None]:
-    """The runs' records, in order; only the runs without one go to workers. With train=False, None for those."""
+    """The runs' records, in order; only the runs without one go to workers, each run once (a setting may repeat, e.g.
+    GSRL-0 is CSRL), so the grid's workers hold different run folders and never wait for each other. With
+    train=False, None for those."""
     records.mkdir(parents=True, exist_ok=True)
     done = {i: run for i, cfg in enumerate(cfgs) if (run := read_record(records / f"{cfg.name}.json")) is not None}
     for i, run in done.items():
         check_record(records / f"{cfgs[i].name}.json", run, cfgs[i], eval_episodes)
-    todo = [asdict(cfg) for i, cfg in enumerate(cfgs) if i not in done]
+    jobs = {cfg.name: asdict(cfg) for i, cfg in enumerate(cfgs) if i not in done}  # by name: each run once
+    todo = list(jobs.values())
     if not todo or not train:
         fresh = [None] * len(todo)
     elif workers == 1 and not ray_address:  # no process to start: run them here, one after another
@@ -180,8 +194,8 @@ def run_all(cfgs: list[gspd.Config], workers: int, ray_address: str | None, reco
     else:
         with ProcessPoolExecutor(min(workers, len(todo)), mp_context=envs.worker_context()) as pool:
             fresh = list(pool.map(run_one, todo, [str(records)] * len(todo), [eval_episodes] * len(todo)))
-    fresh = iter(fresh)
-    return [done[i] if i in done else next(fresh) for i in range(len(cfgs))]
+    fresh = dict(zip(jobs, fresh))
+    return [done[i] if i in done else fresh[cfg.name] for i, cfg in enumerate(cfgs)]
 
 
 # ---------------------------------------------------------------------------------------------- statistics

@@ -28,13 +28,16 @@ watch.py, the grids (table, frontier, sweep) in experiments.py. Usage:
 from __future__ import annotations
 
 import csv
+import fcntl
 import json
 import math
 import os
+import shlex
 import signal
 import sys
 import time
 from collections import deque
+from contextlib import contextmanager
 from dataclasses import asdict, dataclass, field, fields, replace
 from functools import partial
 from pathlib import Path
@@ -42,6 +45,7 @@ from pathlib import Path
 import click
 import numpy as np
 import torch
+from click.core import ParameterSource
 
 import envs
 from agents import PPO, TD3, PPOConfig, TD3Config
@@ -54,6 +58,13 @@ VECTORS = ("sync", "async", "auto")
 LAM_LR = {"sgd": 0.2, "pid": 0.2, "bounded": 0.04}  # eta_lam by --dual (docs/learner.md)
 T_CLIP = 2.0  # the bounded dual's integral steps by at most this many standard errors times eta_lam
 ASYNC_WINS = ("car-run", "car-circle")  # where --vector async beat sync in training, every bench run (docs/speed.md)
+# the options that only steer the dual, refused with --unconstrained (--delta stays: it is eval's target too)
+DUAL_ONLY = ("dual_on", "budget", "dual", "lam_lr", "lam0", "lam_max", "pid_kp", "pid_kd", "pid_avg", "dual_window")
+
+
+def flag(name: str) -> str:
+    """The CLI option of a Config field, lam_lr's --lam-lr: what error messages name, since the CLI is the main user."""
+    return "--" + name.replace("_", "-")
 
 
 @dataclass(frozen=True)
@@ -92,26 +103,26 @@ class Config:
         def need(ok, msg):
             if not ok:
                 raise ValueError(msg)
-        need(self.env in envs.ENV_NAMES, f"env must be one of {', '.join(envs.ENV_NAMES)}; got {self.env!r}")
-        need(self.algo in (None, *ALGOS), f"algo must be one of {', '.join(ALGOS)}; got {self.algo!r}")
-        need(self.dual in DUALS, f"dual must be one of {', '.join(DUALS)}; got {self.dual!r}")
-        need(self.vector in VECTORS, f"vector must be one of {', '.join(VECTORS)}; got {self.vector!r}")
+        need(self.env in envs.ENV_NAMES, f"--env must be one of {', '.join(envs.ENV_NAMES)}; got {self.env!r}")
+        need(self.algo in (None, *ALGOS), f"--algo must be one of {', '.join(ALGOS)}; got {self.algo!r}")
+        need(self.dual in DUALS, f"--dual must be one of {', '.join(DUALS)}; got {self.dual!r}")
+        need(self.vector in VECTORS, f"--vector must be one of {', '.join(VECTORS)}; got {self.vector!r}")
         for name in ("episodes", "horizon", "window", "num_envs"):
-            need(getattr(self, name) >= 1, f"{name} must be >= 1; got {getattr(self, name)}")
-        need(0 <= self.N < self.horizon, f"N must be in 0..{self.horizon - 1} (horizon-1, or the letter T); got {self.N}")
-        need(0 < self.delta < 1, f"delta must be in the open interval (0, 1); got {self.delta}")
-        need(0 <= self.pid_avg < 1, f"pid_avg must be in [0, 1); got {self.pid_avg}")
+            need(getattr(self, name) >= 1, f"{flag(name)} must be >= 1; got {getattr(self, name)}")
+        need(0 <= self.N < self.horizon, f"--N must be in 0..{self.horizon - 1} (--horizon - 1, or the letter T); got {self.N}")
+        need(0 < self.delta < 1, f"--delta must be in the open interval (0, 1); got {self.delta}")
+        need(0 <= self.pid_avg < 1, f"--pid-avg must be in [0, 1); got {self.pid_avg}")
         if self.lam_lr is None:  # resolved once, so config.json records what ran
             object.__setattr__(self, "lam_lr", LAM_LR[self.dual])
-        need(self.dual_window >= 2, f"dual_window must be >= 2 (a t-statistic needs two errors); got {self.dual_window}")
+        need(self.dual_window >= 2, f"--dual-window must be >= 2 (a t-statistic needs two errors); got {self.dual_window}")
         for name in ("lam0", "lam_lr", "pid_kp", "pid_kd"):
-            need(getattr(self, name) >= 0, f"{name} must be >= 0; got {getattr(self, name)}")
-        need(self.lam_max is None or self.lam_max >= self.lam0, f"lam_max must be >= lam0 ({self.lam0}); got {self.lam_max}")
-        need(self.dual_on in DUAL_ON, f"dual_on must be one of {', '.join(DUAL_ON)}; got {self.dual_on!r}")
-        need(self.budget is None or self.dual_on == "count", "budget is the threshold of --dual-on count; the "
+            need(getattr(self, name) >= 0, f"{flag(name)} must be >= 0; got {getattr(self, name)}")
+        need(self.lam_max is None or self.lam_max >= self.lam0, f"--lam-max must be >= --lam0 ({self.lam0}); got {self.lam_max}")
+        need(self.dual_on in DUAL_ON, f"--dual-on must be one of {', '.join(DUAL_ON)}; got {self.dual_on!r}")
+        need(self.budget is None or self.dual_on == "count", "--budget is the threshold of --dual-on count; the "
              "episode dual's target is 1 - delta (--delta)")
         need(self.budget is None or 0 <= self.budget < self.horizon - self.N,
-             f"budget must be in [0, {self.horizon - self.N}) (T - N window terms); got {self.budget}")
+             f"--budget must be in [0, {self.horizon - self.N}) (T - N window terms); got {self.budget}")
         if self.dual_on == "count" and self.budget is None:  # Theorem 2's threshold, recorded in config.json
             object.__setattr__(self, "budget", self.delta)
         if self.algo is None:  # resolve the paper's default once, so config.json records what ran
@@ -130,17 +141,17 @@ class Config:
         for opt in self.agent_opt:
             key, _, value = opt.partition("=")
             if key not in types:
-                raise ValueError(f"agent-opt {key!r} is not a {kind.__name__} field; valid: {', '.join(types)}")
+                raise ValueError(f"--agent-opt {key!r} is not a {kind.__name__} field; valid: {', '.join(types)}")
             try:
                 opts[key] = value.lower() in ("1", "true", "yes") if types[key] is bool else types[key](value)
             except ValueError:
-                raise ValueError(f"agent-opt {key}={value!r}: {key} takes a {types[key].__name__}") from None
+                raise ValueError(f"--agent-opt {key}={value!r}: {key} takes a {types[key].__name__}") from None
         if kind is PPOConfig and "total_updates" not in opts:
             opts["total_updates"] = self.episodes // self.num_envs * self.horizon // opts["rollout_steps"]  # full batches
         cfg = kind(**opts)
         if kind is PPOConfig and cfg.rollout_steps * self.num_envs < 2 * cfg.num_minibatches:
-            raise ValueError(f"a PPO minibatch needs 2 samples at least: rollout_steps x num_envs = "
-                             f"{cfg.rollout_steps} x {self.num_envs} is too few for {cfg.num_minibatches} minibatches")
+            raise ValueError(f"a PPO minibatch needs 2 samples at least: rollout_steps x --num-envs = {cfg.rollout_steps} "
+                             f"x {self.num_envs} is too few for {cfg.num_minibatches} minibatches (--agent-opt num_minibatches)")
         return cfg
 
     @property
@@ -295,13 +306,24 @@ def episode_seed(seed: int, purpose: int, episode: int) -> int:
     return int(np.random.SeedSequence([seed, purpose, episode]).generate_state(1)[0])
 
 
-def summarize(rows: list[dict], last: int = 100) -> dict:
+LAST = 100  # Table 1's statistic takes the last 100 running averages
+
+
+def summarize(rows: list[dict], last: int = LAST) -> dict:
     """Table 1's statistic: mean and std of the last `last` running averages of return and safety."""
     out = {}
     for key in ("return", "safety", "cost"):
         vals = np.array([r[f"avg_{key}"] for r in rows[-last:]])
         out[f"{key}_mean"], out[f"{key}_std"] = float(vals.mean()), float(vals.std())
     return out
+
+
+def statistic(episodes: int, window: int, last: int = LAST) -> str:
+    """What `summarize` averages over a run of `episodes`, in words: a shorter run has fewer running averages, and
+    those of its first episodes are over fewer episodes than the window."""
+    n = min(last, episodes)
+    lo, hi = min(episodes - n + 1, window), min(episodes, window)
+    return f"the last {n} running averages over {hi if lo == hi else f'{lo} to {hi}'} episode{'s' * (hi > 1)}"
 
 
 # ---------------------------------------------------------------------------------------------- the loop
@@ -542,10 +564,38 @@ def save_checkpoint(run_dir: Path, agent, dual: Dual, episode: int) -> None:
     os.replace(tmp, run_dir / "checkpoint.pt")
 
 
+LOCK = ".lock"  # the file of a run folder that the process training into it holds (`hold`)
+
+
+@contextmanager
+def hold(run_dir: Path, wait: bool = False):
+    """Hold a run folder, made if need be, for training into it: two processes training one run would write its files
+    over each other. Its lock is an flock on RUN_DIR/.lock, which the OS releases when the holder ends, however it
+    ends, so a killed run leaves no stale lock; the holder writes its pid there. A folder held by another process is
+    a usage error naming that pid, or with `wait`, waited for."""
+    run_dir.mkdir(parents=True, exist_ok=True)
+    fd = os.open(run_dir / LOCK, os.O_RDWR | os.O_CREAT, 0o644)
+    try:
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            if not wait:
+                pid = os.pread(fd, 32, 0).decode().strip()
+                raise click.UsageError(f"{run_dir} is in use: {f'process {pid}' if pid else 'another process'} is "
+                                       "training it, and a run folder takes one process at a time; wait for it to "
+                                       "end, or stop it") from None
+            fcntl.flock(fd, fcntl.LOCK_EX)
+        os.ftruncate(fd, 0)
+        os.pwrite(fd, f"{os.getpid()}\n".encode(), 0)
+        yield
+    finally:
+        os.close(fd)  # and with it the lock
+
+
 def launch(cfg: Config, run_dir: Path, resume: bool = False, on_batch=None) -> dict | None:
-    """Train into a run folder, new or resumed; at the end write summary.json and return it (None if stopped)."""
+    """Train into a run folder, new or resumed, that the caller holds (`hold`); at the end write summary.json and
+    return it (None if stopped)."""
     if not resume:
-        run_dir.mkdir(parents=True)
         # the agent's hyper-parameters as resolved now, so a default changed later does not change what the run was
         (run_dir / "config.json").write_text(json.dumps({**asdict(cfg), "agent": asdict(cfg.agent_config())}, indent=2))
     rows = train(cfg, run_dir, resume=resume, on_batch=on_batch)
@@ -659,17 +709,28 @@ def config_options(func):
     special = {"env": click.Choice(envs.ENV_NAMES), "algo": click.Choice(ALGOS), "dual": click.Choice(DUALS),
                "vector": click.Choice(VECTORS), "dual_on": click.Choice(DUAL_ON), "N": NType()}
     for f in reversed(fields(Config)):
-        flag = "--" + f.name.replace("_", "-")
+        option = flag(f.name)
         if f.type.startswith("tuple"):
-            func = click.option(flag, f.name, multiple=True, metavar="NAME=VALUE", help=f.metadata["help"])(func)
+            func = click.option(option, f.name, multiple=True, metavar="NAME=VALUE", help=f.metadata["help"])(func)
         elif f.type == "bool":
-            decl = f"{flag}/--no-{f.name}" if f.default else flag
+            decl = f"{option}/--no-{f.name}" if f.default else option
             func = click.option(decl, f.name, is_flag=True, default=f.default, help=f.metadata["help"])(func)
         else:
             kind = special.get(f.name, {"int": int, "float": float, "str": str}.get(f.type.split(" ")[0], float))
-            func = click.option(flag, f.name, type=kind, default=f.default, help=f.metadata["help"],
+            func = click.option(option, f.name, type=kind, default=f.default, help=f.metadata["help"],
                                 show_default=f.default is not None)(func)
     return func
+
+
+def command() -> str:
+    """How gspd was run, for the hints that say what to run next: the interpreter as sys.executable names it, relative
+    to the current folder when inside it (.venv/bin/python, not a python that may lack the packages), and gspd.py by
+    the path used."""
+    python = Path(sys.executable)
+    python = str(python.relative_to(Path.cwd())) if python.is_relative_to(Path.cwd()) else sys.executable
+    if os.sep not in python:  # a bare name would be looked up on PATH
+        python = os.path.join(".", python)
+    return shlex.join([python, sys.argv[0] if sys.argv[0].endswith("gspd.py") else "gspd.py"])
 
 
 def make_config(**options) -> Config:
@@ -700,17 +761,22 @@ def cli(ctx, resume, **options):
             raise click.BadParameter(f"{resume} is not a gspd run folder (no config.json and checkpoint.pt)", param_hint="--resume")
         cfg, run_dir = load_config(resume), resume
     else:
+        given = [flag(name) for name in DUAL_ONLY if ctx.get_parameter_source(name) != ParameterSource.DEFAULT]
+        if options["unconstrained"] and given:
+            raise click.UsageError(f"--unconstrained makes no dual steps, so {', '.join(given)} would do nothing: "
+                                   f"drop {'it' if len(given) == 1 else 'them'}, or --unconstrained")
         cfg = make_config(**options)
         run_dir = Path(cfg.out) / cfg.name
-        if run_dir.exists():
-            raise click.UsageError(f"{run_dir} exists already: continue it with --resume {run_dir}, "
-                                   "or pick another --seed or --out")
     try:
-        with Reporter(cfg, live=cfg.live and sys.stdout.isatty()) as report:
-            summary = launch(cfg, run_dir, resume=bool(resume), on_batch=report)
+        with hold(run_dir):
+            if not resume and any(p.name != LOCK for p in run_dir.iterdir()):
+                raise click.UsageError(f"{run_dir} exists already: continue it with --resume {run_dir}, "
+                                       "or pick another --seed or --out")
+            with Reporter(cfg, live=cfg.live and sys.stdout.isatty()) as report:
+                summary = launch(cfg, run_dir, resume=bool(resume), on_batch=report)
     except Diverged as e:  # exit code 1, one message
         if (run_dir / "checkpoint.pt").is_file():
-            where = (f"The last checkpoint, from before this, is intact: python gspd.py --resume {run_dir} continues "
+            where = (f"The last checkpoint, from before this, is intact: {command()} --resume {run_dir} continues "
                      "from it with the same settings (so it would diverge here again); for other settings, start a "
                      "new run with another --out.")
         else:
@@ -720,11 +786,11 @@ def cli(ctx, resume, **options):
     except envs.WorkerError as e:  # exit code 1, one message, and no worker left waiting
         raise click.ClickException(f"{e}\nThe rows of the batches before, and the last checkpoint if any, are saved in {run_dir}.")
     if summary is None:
-        click.echo(f"Stopped; progress and checkpoint are saved.\nResume with: python gspd.py --resume {run_dir}")
+        click.echo(f"Stopped; progress and checkpoint are saved.\nResume with: {command()} --resume {run_dir}")
         return
     click.echo(f"{cfg.name}: return {summary['return_mean']:.2f} ± {summary['return_std']:.2f}, "
                f"safety {summary['safety_mean']:.2f} ± {summary['safety_std']:.2f} "
-               f"(mean ± std of the last 100 running averages over {cfg.window} episodes); "
+               f"(mean ± std of {statistic(summary['episodes'], cfg.window)}); "
                f"{summary['wall_time_s']:.0f} s. Saved in {run_dir}")
 
 

@@ -75,14 +75,14 @@ class Film:
 
 
 class Reporter:
-    """Shows progress: a rich Live view (progress bar + one table row per window) or plain lines."""
+    """Shows progress: a rich Live view (progress bar + one table row per window, and the last) or plain lines."""
 
     HEADER = ("episodes", "env steps", "return", "safety", "cost", "λ", "steps/s", "elapsed")
 
     def __init__(self, cfg: Config, live: bool):
         from rich.live import Live
         from rich.progress import BarColumn, MofNCompleteColumn, Progress, TimeRemainingColumn
-        self.cfg, self.shown, self.last, self.rows = cfg, 0, (0, 0.0), []  # rows: the table's, as text
+        self.cfg, self.shown, self.rows = cfg, 0, []  # rows: the table's, as text
         self.progress = Progress("{task.description}", BarColumn(), MofNCompleteColumn(), TimeRemainingColumn())
         self.task = self.progress.add_task("episodes", total=cfg.episodes)
         # transient: the view, cut to the terminal, is cleared at the end and the whole table printed instead
@@ -125,15 +125,26 @@ class Reporter:
                 return
             keep = max(0, keep - (height - room))
 
+    def rate(self, rows: list[dict], i: int) -> float:
+        """Env steps per second at rows[i], over the episodes since the row a window before. The rows of a lockstep
+        batch are timed together, at its end, so the span is whole batches: from the end of the batch of rows[i -
+        window] (from the start of rows[i]'s when that is the same batch) to the end of rows[i]'s."""
+        n = self.cfg.num_envs  # batch b holds rows b*n .. b*n + n-1
+        first = max(0, min((i - self.cfg.window) // n + 1, i // n) * n)
+        last = min((i // n + 1) * n, len(rows)) - 1
+        steps, time = (rows[first - 1]["steps"], rows[first - 1]["time"]) if first else (0, 0.0)
+        return (rows[last]["steps"] - steps) / max(rows[last]["time"] - time, 1e-9)
+
     def __call__(self, rows):
+        """After each batch: a row per window of episodes, and the run's last row, also of a run shorter than one."""
         self.progress.update(self.task, completed=len(rows))
-        while self.shown + self.cfg.window <= len(rows):
-            self.shown += self.cfg.window
+        end = len(rows) if len(rows) == self.cfg.episodes else len(rows) // self.cfg.window * self.cfg.window
+        while self.shown < end:
+            self.shown = min(self.shown + self.cfg.window, end)
             row = rows[self.shown - 1]
-            rate = (row["steps"] - self.last[0]) / max(row["time"] - self.last[1], 1e-9)
-            self.last = (row["steps"], row["time"])
             cells = (f"{row['episode']}", f"{row['steps']}", f"{row['avg_return']:.2f}", f"{row['avg_safety']:.2f}",
-                     f"{row['avg_cost']:.2f}", f"{row['lam']:.3f}", f"{rate:.0f}", f"{row['time']:.0f}s")
+                     f"{row['avg_cost']:.2f}", f"{row['lam']:.3f}", f"{self.rate(rows, self.shown - 1):.0f}",
+                     f"{row['time']:.0f}s")
             if self.live:
                 self.rows.append(cells)
             else:

@@ -39,7 +39,8 @@ def rows(path):
 
 
 def files(run_dir):
-    return {p.name: (p.stat().st_mtime_ns, p.stat().st_size) for p in run_dir.iterdir()}
+    """The run's files, each by time and size; not the lock, whose holder writes its pid there."""
+    return {p.name: (p.stat().st_mtime_ns, p.stat().st_size) for p in run_dir.iterdir() if p.name != gspd.LOCK}
 
 
 @pytest.fixture(scope="module")

@@ -1,10 +1,14 @@
 """envs.py against docs/envs.md (cited as §n), including the original's measured behaviour (§8)."""
+import ctypes
 import math
 import multiprocessing
 import os
 import signal
+import subprocess
+import sys
 import warnings
 from functools import partial
+from pathlib import Path
 
 import gymnasium as gym
 import numpy as np
@@ -15,6 +19,8 @@ from gymnasium.utils.env_checker import check_env
 import envs
 
 pytestmark = pytest.mark.xdist_group("envs")  # the tests share their envs: one worker runs them all
+
+ROOT = Path(__file__).parent.parent
 
 IDS = dict(zip(envs.ENV_NAMES, ("gspd/BallRun-v0", "gspd/BallCircle-v0", "gspd/BallReach-v0",
                                 "gspd/CarRun-v0", "gspd/CarCircle-v0", "gspd/CarReach-v0")))
@@ -399,3 +405,26 @@ def test_a_dead_worker_or_a_failing_env_raises_a_worker_error_not_a_hang():
     with pytest.raises(envs.WorkerError, match="ValueError: unknown env 'ball-fly'"):  # while building its envs
         envs.Lockstep([partial(envs.make, "ball-run"), partial(envs.make, "ball-fly")], processes=2)
     assert multiprocessing.active_children() == []
+
+
+def test_importing_pybullet_prints_nothing_in_this_process_or_a_spawned_worker():
+    """pybullet's C code prints its build time on import: in a fresh process, and in each worker that spawn starts
+    (gspd's workers off Linux), which imports envs again."""
+    code = ("import multiprocessing, envs\n"
+            "worker = multiprocessing.get_context('spawn').Process(target=envs.make, args=('ball-run',))\n"
+            "worker.start(); worker.join(); print('worker exit code', worker.exitcode)")
+    res = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True, timeout=120)
+    assert res.stdout == "worker exit code 0\n" and "pybullet build time" not in res.stderr, (res.stdout, res.stderr)
+
+
+def test_a_quiet_import_silences_c_output_and_gives_the_fds_back_under_pytest_s_capture(tmp_path, monkeypatch, capfd):
+    (tmp_path / "noisy.py").write_text("import ctypes, os\n"
+                                       "os.write(1, b'fd 1\\n'); os.write(2, b'fd 2\\n')\n"
+                                       "ctypes.CDLL(None).printf(b'buffered by C\\n')\n")
+    monkeypatch.syspath_prepend(str(tmp_path))
+    assert envs._quiet_import("noisy").__name__ == "noisy"
+    ctypes.CDLL(None).fflush(None)  # whatever C still buffered would come out now
+    print("after")
+    os.write(2, b"after on fd 2\n")
+    out, err = capfd.readouterr()
+    assert out == "after\n" and err == "after on fd 2\n"

@@ -2,10 +2,13 @@
 workers=1 runs in this process, workers=2 a process pool (the frontier's test; tests/test_ray.py: on Ray)."""
 import json
 import shutil
+import time
+from dataclasses import asdict, replace
 
 import pytest
 from click.testing import CliRunner
 
+import envs
 import experiments
 import gspd
 
@@ -131,3 +134,33 @@ def test_grid_commands_reject_bad_input_and_write_nothing(tmp_path, args, expect
     res = CliRunner().invoke(gspd.cli, [*args, "--results", str(tmp_path / "r"), "--out", str(tmp_path / "o")])
     assert res.exit_code == 2 and expected in res.output, res.output
     assert not (tmp_path / "r").exists() and not (tmp_path / "o").exists()
+
+
+def test_a_run_another_process_trains_is_waited_for_and_its_record_read(tmp_path, monkeypatch):
+    cfg = experiments.grid_config({**BASE, "out": str(tmp_path / "runs")}, "ball-run", 0, N=3)
+    run_dir, records = tmp_path / "runs" / cfg.name, tmp_path / "records"
+    records.mkdir()
+    other = envs.worker_context().Process(target=experiments.run_one, args=(asdict(cfg), str(records), 4))
+    other.start()  # another grid's worker, training the run
+    try:
+        while not (run_dir / gspd.LOCK).is_file() or (run_dir / gspd.LOCK).read_text() != f"{other.pid}\n":
+            assert other.is_alive()
+            time.sleep(0.01)
+
+        def launch(*args, **kwargs):
+            raise AssertionError("a held run was trained again")
+        monkeypatch.setattr(gspd, "launch", launch)
+        run = experiments.run_one(asdict(cfg), str(records), 4)  # waits for the other to finish, then reads its record
+    finally:
+        other.join(120)
+    assert other.exitcode == 0 and run.cfg == replace(cfg, vector="sync") and run.eval["episodes"] == 4
+
+
+def test_a_grid_sends_each_run_to_one_worker_only(tmp_path, monkeypatch):
+    """A setting may repeat in a grid (--N 0 makes GSRL-0 CSRL): its run goes to one worker, and the others never
+    wait for it."""
+    jobs = []
+    monkeypatch.setattr(experiments, "run_one", lambda job, records, eval_episodes: jobs.append(job) or job["N"])
+    cfgs = [experiments.grid_config({**BASE, "out": str(tmp_path)}, "ball-run", 0, N=N) for N in (0, 3, 0)]
+    assert experiments.run_all(cfgs, workers=1, ray_address=None, records=tmp_path / "records") == [0, 3, 0]
+    assert [job["N"] for job in jobs] == [0, 3]

@@ -4,12 +4,17 @@ import json
 import multiprocessing
 import os
 import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
 
 import numpy as np
 import pytest
 import torch
 from click.testing import CliRunner
 
+import envs
 import experiments
 import gspd
 
@@ -34,7 +39,8 @@ def test_cli_trains_writes_its_files_and_evaluates(tmp_path, algo):
     assert res.exit_code == 0, res.output
     name = f"ball-run-N5-{'td3' if algo == TD3_TINY else 'ppo'}-s0"
     run_dir = tmp_path / name
-    assert {p.name for p in run_dir.iterdir()} == {"config.json", "progress.csv", "updates.csv", "checkpoint.pt", "summary.json"}
+    assert {p.name for p in run_dir.iterdir()} == {"config.json", "progress.csv", "updates.csv", "checkpoint.pt", "summary.json",
+                                                   gspd.LOCK}
     rows = progress(run_dir)
     assert [int(r["episode"]) for r in rows] == list(range(1, 9))
     assert int(rows[-1]["steps"]) == 8 * 20
@@ -67,7 +73,7 @@ def test_eval_counts_goals_on_a_reach_task(tmp_path):
 def test_presets_name_the_run(tmp_path):
     assert run(["--N", "T", *TINY, "--episodes", "2"], tmp_path).exit_code == 0
     assert json.loads((tmp_path / "ball-run-N19-ppo-s0" / "config.json").read_text())["N"] == 19  # PSRL: N = T-1
-    assert run(["--unconstrained", *TINY, "--episodes", "2", "--lam0", "3"], tmp_path).exit_code == 0
+    assert run(["--unconstrained", *TINY, "--episodes", "2"], tmp_path).exit_code == 0
     assert {float(r["lam"]) for r in progress(tmp_path / "ball-run-unconstrained-ppo-s0")} == {0.0}
     assert gspd.Config(env="car-reach").algo == "td3" and gspd.Config(env="car-run").algo == "ppo"  # the paper's
 
@@ -80,31 +86,71 @@ def test_a_new_run_never_overwrites_an_old_one(tmp_path):
     assert (tmp_path / "ball-run-N5-ppo-s0" / "progress.csv").read_text() == before
 
 
-@pytest.mark.parametrize("args, expected", [
+@pytest.mark.parametrize("args, expected", [  # Config's messages name the flag, as typed, not its Python field
     (["--env", "ball-fly"], "ball-run"),
-    (["--N", "-1"], "0..199"),
-    (["--N", "200"], "0..199"),
+    (["--N", "-1"], "--N must be in 0..199"),
+    (["--N", "200"], "--N must be in 0..199"),
     (["--N", "x"], "integer nor T"),
-    (["--delta", "0"], "(0, 1)"),
+    (["--delta", "0"], "--delta must be in the open interval (0, 1); got 0.0"),
     (["--delta", "1"], "(0, 1)"),
-    (["--horizon", "0"], ">= 1"),
-    (["--episodes", "0"], ">= 1"),
-    (["--lam-lr", "-0.1"], ">= 0"),
-    (["--agent-opt", "bogus=1"], "valid:"),
-    (["--agent-opt", "log_std_init=abc"], "takes a float"),
-    (["--num-envs", "1", "--horizon", "5", "--N", "2"], "2 samples at least"),  # 5 samples in 8 minibatches
+    (["--horizon", "0"], "--horizon must be >= 1; got 0"),
+    (["--episodes", "0"], "--episodes must be >= 1; got 0"),
+    (["--window", "0"], "--window must be >= 1; got 0"),
+    (["--num-envs", "0"], "--num-envs must be >= 1; got 0"),
+    (["--lam-lr", "-1"], "--lam-lr must be >= 0; got -1.0"),
+    (["--lam0", "-1"], "--lam0 must be >= 0; got -1.0"),
+    (["--pid-kp", "-1"], "--pid-kp must be >= 0; got -1.0"),
+    (["--pid-kd", "-1"], "--pid-kd must be >= 0; got -1.0"),
+    (["--lam0", "2", "--lam-max", "1"], "--lam-max must be >= --lam0 (2.0); got 1.0"),
+    (["--dual-window", "1"], "--dual-window must be >= 2"),
+    (["--agent-opt", "bogus=1"], "--agent-opt 'bogus' is not a PPOConfig field; valid:"),
+    (["--agent-opt", "log_std_init=abc"], "--agent-opt log_std_init='abc': log_std_init takes a float"),
+    (["--num-envs", "1", "--horizon", "5", "--N", "2"], "2 samples at least: rollout_steps x --num-envs"),  # 5 in 8 minibatches
     (["--dual", "adam"], "'sgd', 'pid'"),
-    (["--pid-avg", "1"], "[0, 1)"),
+    (["--pid-avg", "1"], "--pid-avg must be in [0, 1); got 1.0"),
     (["--vector", "threads"], "'sync', 'async', 'auto'"),
     (["--dual-on", "cost"], "'episode', 'count'"),
-    (["--dual-on", "count", "--budget", "-1"], "budget must be in [0, 195)"),
-    (["--budget", "2"], "budget is the threshold of --dual-on count"),
+    (["--dual-on", "count", "--budget", "-1"], "--budget must be in [0, 195)"),
+    (["--budget", "2"], "--budget is the threshold of --dual-on count"),
 ])
-def test_bad_input_exits_2_names_the_range_and_writes_nothing(tmp_path, args, expected):
+def test_bad_input_exits_2_names_the_flag_and_range_and_writes_nothing(tmp_path, args, expected):
     res = run(args, tmp_path / "out")
     assert res.exit_code == 2, res.output
-    assert expected in res.output
+    assert expected in " ".join(res.output.split())  # as one line, however the terminal wraps it
     assert not (tmp_path / "out").exists()
+
+
+@pytest.mark.parametrize("field, value", [("env", "ball-fly"), ("algo", "sac"), ("dual", "adam"), ("vector", "threads"),
+                                          ("dual_on", "cost")])
+def test_config_names_the_flag_of_a_choice_click_checks_first(field, value):
+    """Click refuses these choices itself; Config says the same of a config.json or a Config made in Python."""
+    with pytest.raises(ValueError, match=f"^{gspd.flag(field)} must be one of .*; got '{value}'$"):
+        gspd.Config(**{field: value})
+
+
+@pytest.mark.parametrize("args, flags", [
+    (["--lam0", "3"], "--lam0"),
+    (["--lam-lr", "0.5"], "--lam-lr"),
+    (["--lam-max", "5"], "--lam-max"),
+    (["--dual", "sgd"], "--dual"),
+    (["--dual-on", "episode"], "--dual-on"),  # the default value, but given: it says nothing here either
+    (["--dual-on", "count", "--budget", "1"], "--dual-on, --budget"),
+    (["--pid-kp", "1", "--pid-kd", "1", "--pid-avg", "0.5"], "--pid-kp, --pid-kd, --pid-avg"),
+    (["--dual-window", "10"], "--dual-window"),
+])
+def test_unconstrained_refuses_the_options_that_only_steer_the_dual(tmp_path, args, flags):
+    res = run(["--unconstrained", *TINY, *args], tmp_path / "out")
+    assert res.exit_code == 2, res.output
+    assert f"--unconstrained makes no dual steps, so {flags} would do nothing" in " ".join(res.output.split())
+    assert not (tmp_path / "out").exists()
+
+
+def test_unconstrained_keeps_delta_and_the_grids_configs(tmp_path):
+    """--delta is eval's target too; the grids build their unconstrained Config with the dual's fields in it."""
+    assert run(["--unconstrained", *TINY, "--episodes", "2", "--delta", "0.1"], tmp_path).exit_code == 0
+    assert json.loads((tmp_path / "ball-run-unconstrained-delta0.1-ppo-s0" / "config.json").read_text())["delta"] == 0.1
+    cfg = experiments.grid_config({"lam_lr": 0.5, "lam0": 3.0}, "ball-run", 0, **experiments.settings(5, 200)["Unconstrained"])
+    assert cfg.unconstrained and gspd.Dual(cfg).lam == 0.0 and gspd.Dual(cfg).step(0.0, 0.0) == 0.0
 
 
 def test_resume_and_eval_of_what_is_not_a_run(tmp_path):
@@ -236,7 +282,7 @@ def test_divergence_keeps_the_last_good_checkpoint_and_resume_replays_it(tmp_pat
     res = run([*TINY, *QUICK_PPO], tmp_path)
     (run_dir,) = tmp_path.iterdir()
     expected = "Training diverged in episodes 5-6: update 3 returned test_loss = nan."
-    assert res.exit_code == 1 and expected in res.output and f"--resume {run_dir}" in res.output, res.output
+    assert res.exit_code == 1 and expected in res.output and f"{gspd.command()} --resume {run_dir}" in res.output, res.output
     assert torch.load(run_dir / "checkpoint.pt", weights_only=False)["episode"] == 4
     assert len(progress(run_dir)) == 4
     res = CliRunner().invoke(gspd.cli, ["--resume", str(run_dir)])  # exact, so it diverges at the same point
@@ -294,3 +340,64 @@ def test_an_env_failing_in_a_worker_ends_the_run_with_one_message_and_exit_code_
     assert message.startswith("In episodes 1-2, an env in the worker process of envs 1-1 failed: "
                               "ValueError: action must be finite"), message
     assert multiprocessing.active_children() == []
+
+
+def test_no_command_prints_pybullet_s_build_time():
+    res = subprocess.run([sys.executable, "gspd.py", "--help"], cwd=Path(__file__).parent.parent, capture_output=True,
+                         text=True, timeout=120)
+    assert res.returncode == 0 and res.stdout.startswith("Usage: gspd.py"), res.stderr
+    assert "pybullet build time" not in res.stdout + res.stderr
+
+
+def test_hints_name_the_interpreter_and_the_gspd_py_that_ran(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    monkeypatch.setattr(sys, "executable", str(tmp_path / ".venv" / "bin" / "python"))  # inside: relative to here
+    monkeypatch.setattr(sys, "argv", ["../gspd/gspd.py"])
+    assert gspd.command() == ".venv/bin/python ../gspd/gspd.py"
+    monkeypatch.setattr(sys, "executable", str(tmp_path / "my python"))  # here itself: not a name for PATH
+    assert gspd.command() == "'./my python' ../gspd/gspd.py"
+    monkeypatch.setattr(sys, "executable", "/opt/py/bin/python3")  # outside: as it is
+    monkeypatch.setattr(sys, "argv", ["/usr/lib/python3/site-packages/pytest/__main__.py"])  # not gspd.py: its name
+    assert gspd.command() == "/opt/py/bin/python3 gspd.py"
+    monkeypatch.setattr(gspd, "launch", lambda *args, **kwargs: None)  # as a Ctrl-C leaves it
+    res = run(TINY, tmp_path)
+    assert res.exit_code == 0, res.output
+    assert f"Resume with: /opt/py/bin/python3 gspd.py --resume {tmp_path / 'ball-run-N5-ppo-s0'}" in res.output
+
+
+def hold_run_folder(run_dir, held):
+    """A process training into a run folder, as far as its lock goes: it holds the folder until it is killed."""
+    with gspd.hold(run_dir):
+        held.set()
+        time.sleep(600)
+
+
+def test_a_run_folder_trains_in_one_process_at_a_time_and_a_killed_holder_leaves_no_lock(tmp_path):
+    assert run([*TINY, *QUICK_PPO, "--episodes", "2"], tmp_path / "done").exit_code == 0
+    done, fresh = tmp_path / "done" / "ball-run-N5-ppo-s0", tmp_path / "fresh" / "ball-run-N5-ppo-s0"  # fresh: just made
+    ctx = envs.worker_context()
+    holders = {}
+    try:
+        for run_dir in (done, fresh):
+            held = ctx.Event()
+            holders[run_dir] = ctx.Process(target=hold_run_folder, args=(run_dir, held))
+            holders[run_dir].start()
+            assert held.wait(60)
+        before = {d: {p.name: p.read_bytes() for p in d.iterdir()} for d in (done, fresh)}
+        assert before[fresh] == {gspd.LOCK: f"{holders[fresh].pid}\n".encode()}
+        for args, run_dir in ((["--resume", str(done)], done), ([*TINY, "--episodes", "2", "--out", str(tmp_path / "done")], done),
+                              ([*TINY, "--episodes", "2", "--out", str(tmp_path / "fresh")], fresh)):
+            res = CliRunner().invoke(gspd.cli, args)
+            assert res.exit_code == 2, res.output
+            assert f"{run_dir} is in use: process {holders[run_dir].pid} is training it" in " ".join(res.output.split())
+        assert {d: {p.name: p.read_bytes() for p in d.iterdir()} for d in (done, fresh)} == before
+    finally:
+        for holder in holders.values():
+            holder.kill()
+            holder.join()
+    assert [holder.exitcode for holder in holders.values()] == [-signal.SIGKILL] * 2
+    # the OS released the dead holders' locks: the folders take a process again
+    res = CliRunner().invoke(gspd.cli, ["--resume", str(done)])
+    assert res.exit_code == 0 and f"Saved in {done}" in res.output, res.output
+    assert run([*TINY, *QUICK_PPO, "--episodes", "2"], tmp_path / "fresh").exit_code == 0
+    assert progress(fresh) == progress(done)

@@ -184,3 +184,51 @@ def test_long_marker_lists_are_all_drawn():
         env.close()
         return n
     assert visual_shapes("rgb_array") - visual_shapes(None) == 2 + 50  # two boundary lines and every dash
+
+
+def reported(capsys, cfg, batches):
+    """The plain lines a Reporter prints for `batches`, each a list of (steps, time) of its rows, as the loop gives them
+    after each batch: a row's cells by column."""
+    report, rows = watch.Reporter(cfg, live=False), []
+    for batch in batches:
+        rows += [{"episode": k, "steps": steps, "avg_return": 1.0, "avg_safety": 1.0, "avg_cost": 0.0, "lam": 0.0,
+                  "time": time} for k, (steps, time) in enumerate(batch, start=len(rows) + 1)]
+        report(rows)
+    header, *lines = capsys.readouterr().out.splitlines()
+    return [dict(zip(watch.Reporter.HEADER, line.split())) for line in lines]
+
+
+def test_steps_per_second_is_measured_over_whole_batches(capsys):
+    """The rows of a batch are timed at its end, a few microseconds apart: a window inside one batch measured from
+    row to row gave millions of steps/s."""
+    cfg = gspd.Config(episodes=16, window=4, num_envs=8)
+    first = [(200 * k, 2.0 + 1e-6 * k) for k in range(1, 9)]  # 1600 steps in 2 s
+    second = [(1600 + 200 * k, 2.5 + 1e-6 * k) for k in range(1, 9)]  # 1600 more in 0.5 s
+    rows = reported(capsys, cfg, [first, second])
+    assert [(r["episodes"], r["steps/s"]) for r in rows] == [("4", "800"), ("8", "800"), ("12", "3200"), ("16", "3200")]
+    # with a window of several batches: over the batches since the row before, each timed at its end
+    cfg = gspd.Config(episodes=8, window=4, num_envs=2)
+    batches = [[(400 * b + 200, t), (400 * b + 400, t)] for b, t in enumerate((1.0, 2.0, 2.5, 3.0))]
+    assert [r["steps/s"] for r in reported(capsys, cfg, batches)] == ["400", "800"]
+
+
+def test_a_run_shorter_than_its_window_shows_its_last_row(capsys):
+    rows = reported(capsys, gspd.Config(episodes=6, window=100, num_envs=4), [[(20, 1.0)] * 4, [(40, 2.0)] * 2])
+    assert [r["episodes"] for r in rows] == ["6"]
+    # and a run that is no multiple of its window: a row per window, then the last
+    rows = reported(capsys, gspd.Config(episodes=10, window=4, num_envs=2), [[(0, 1.0)] * 2] * 5)
+    assert [r["episodes"] for r in rows] == ["4", "8", "10"]
+
+
+def test_the_closing_line_of_a_short_run_names_what_it_averaged(tmp_path):
+    res = cli(*TINY, "--episodes", "6", "--window", "100", "--out", tmp_path)  # the last of a repeated option counts
+    assert res.exit_code == 0, res.output
+    header, row, closing = res.output.splitlines()
+    assert row.split()[:2] == ["6", "120"]
+    assert "(mean ± std of the last 6 running averages over 1 to 6 episodes)" in closing
+    summary = json.loads((tmp_path / "ball-run-N5-ppo-s0" / "summary.json").read_text())
+    assert set(summary) == {"return_mean", "return_std", "safety_mean", "safety_std", "cost_mean", "cost_std",
+                            "episodes", "steps", "wall_time_s"}
+    assert gspd.statistic(3000, 100) == "the last 100 running averages over 100 episodes"  # the paper's
+    assert gspd.statistic(150, 100) == "the last 100 running averages over 51 to 100 episodes"
+    assert gspd.statistic(150, 1) == "the last 100 running averages over 1 episode"
