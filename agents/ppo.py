@@ -18,9 +18,9 @@ uses a rollout of `rollout_steps` steps from each of `num_envs` envs; s'_t is th
     ratio            ρ_t = π_θ(a_t|s_t) / π_old(a_t|s_t)
     loss             −E[min(ρ_t Â_t, clip(ρ_t, 1−ε, 1+ε) Â_t)] + c_v·½E[Σ_critics (V(s_t) − R_t)²] − c_e·E[H(π_θ)]
 
-Advantages are linear in the reward, and Σ_t (1 − g_t) = T − Σ_t g_t, so σ_G·Â^r − λ·Â^h/(1 − γ) is the
-advantage of r + λ_raw·g: the policy maximises Algorithm 1's reward, its λ rescaled by the slowly moving
-reward scale (literally the paper's λ with lam_in_reward_units=0). The second critic
+Advantages are linear in the reward, and Σ_t (1 − g_t) = T − Σ_t g_t, so σ_G·Â^r − λ_raw·Â^h/(1 − γ) is the
+advantage of r + λ_raw·g: the policy maximises Algorithm 1's reward r + λ·g with, by default, λ rescaled by the
+slowly moving factor (1 − γ)·σ_G (the paper's λ itself with lam_in_reward_units=0). The second critic
 values 1 − g rather than g because it is 0 wherever the policy is safe: its errors stay small exactly
 where most of the episode is, and λ multiplies them.
 """
@@ -48,7 +48,7 @@ class PPOConfig:
     lr: float = field(default=3e-4, metadata={"help": "Adam learning rate"})
     adam_eps: float = field(default=1e-5, metadata={"help": "Adam epsilon"})
     total_updates: int = field(default=0, metadata={"help": "the lr decays linearly to 0 over this many updates (0: constant lr)"})
-    max_grad_norm: float = field(default=0.5, metadata={"help": "global gradient-norm clip"})
+    max_grad_norm: float = field(default=0.5, metadata={"help": "gradient-norm clip, applied to the actor and to the critics apart"})
     ent_coef: float = field(default=0.0, metadata={"help": "entropy bonus coefficient c_e"})
     vf_coef: float = field(default=0.5, metadata={"help": "value-loss coefficient c_v"})
     hidden: int = field(default=64, metadata={"help": "width of the two tanh layers of the actor and each critic"})
@@ -89,13 +89,17 @@ def discounted_returns(rewards: np.ndarray, done: np.ndarray, gamma: float) -> n
 
 
 def combine(adv_r: torch.Tensor, adv_g: torch.Tensor, lam: float) -> torch.Tensor:
-    """The policy's advantage for r + λ·g, from the two critics' advantages of one minibatch, each in
+    """The policy's advantage for r + lam·g, from the two critics' advantages of one minibatch, each in
     its signal's own units (r per step, g per step): weighted literally, then standardised together.
 
-    So λ means what it means in the paper. Standardising the reward's advantage alone before adding
-    λ·Â_g (OmniSafe's layout) divides it by a spread that shrinks as its critic converges: the
-    constraint's weight then falls during the run and the dual has to chase it (measured: docs/learner.md).
-    Any positive factor, such as OmniSafe's 1/(1 + λ), cancels in the standardisation.
+    `lam` is the raw weight λ_raw of g against r. update() passes λ_raw = λ·(1 − γ)·σ_G by default
+    (lam_in_reward_units=True): λ is then in units of the reward's scale, and the result is
+    z(Â^r − λ·Â^h), each critic's advantage in its own normalised units. With lam_in_reward_units=0 it
+    passes λ itself, and λ means what it means in the paper: the weight of g in r + λ·g.
+    Standardising the reward's advantage alone before adding the constraint's (OmniSafe's layout)
+    divides it by a spread that shrinks as its critic converges: the constraint's weight then falls
+    during the run and the dual has to chase it (measured: docs/learner.md). Any positive factor, such
+    as OmniSafe's 1/(1 + λ), cancels in the standardisation.
     """
     adv = adv_r + lam * adv_g
     return (adv - adv.mean()) / (adv.std() + 1e-8)

@@ -146,7 +146,7 @@ class TD3:
         self.ret_rms.update(self.returns)
         self.returns[terminated | truncated] = 0.0
         self.stored += len(obs)
-        if self.ready():  # learning starts after the warm-up, one step per transition from then on
+        if self.ready():  # learning starts after the warm-up, updates_per_step gradient steps per transition from then on
             self.credit += self.cfg.updates_per_step * len(obs)
 
     def seed_noise(self, seed: int) -> None:
