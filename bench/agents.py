@@ -68,7 +68,7 @@ def ppo_update_us(obs_dim: int, threads: int = 1, rollout_steps: int = PPOConfig
 
 
 def td3_ms_per_env_step(obs_dim: int, hidden: int, batch_size: int, num_envs: int = 8, steps: int = 40) -> float:
-    cfg = TD3Config(hidden=hidden, batch_size=batch_size, warmup_steps=2000, buffer_size=100_000)
+    cfg = TD3Config(hidden=hidden, batch_size=batch_size, warmup_steps=2000, buffer_size=100_000, updates_per_step=1.0)
     agent, rng = TD3(obs_dim, ACT_DIM, num_envs, cfg, seed=0), np.random.default_rng(0)
     feed(agent, obs_dim, num_envs, cfg.warmup_steps // num_envs, rng)  # past the random warm-up
     return median_time(lambda: feed(agent, obs_dim, num_envs, steps, rng, update=True), 3) / (steps * num_envs) * 1e3

@@ -8,8 +8,8 @@ actions, episodes of 200 steps with their resets: in this process (sync), split 
 the first stepped here and the others by gspd's worker processes (async, `envs.Lockstep`), and in gymnasium's
 AsyncVectorEnv, a process per env, with shared memory and autoreset off, as gspd would use it. The
 "async/sync" column is the gain of --vector async over sync in training, measured back to back, so load from other
-processes hits both alike. TD3 is timed in its learning phase only (after the random warm-up); "td3/4"
-is TD3 with one gradient step per 4 env steps, as the Table 1 grid runs it on car-reach; "ppo1k" is PPO with a
+processes hits both alike. TD3 is timed in its learning phase only (after the random warm-up); "td3"
+is TD3 as it trains by default, one gradient step per 4 env steps, "td3x1" with one per env step; "ppo1k" is PPO with a
 rollout of 5 episodes per env (`--agent-opt rollout_steps=1000 --agent-opt num_minibatches=16`). The last column
 is the share of the raw speed that sync training keeps: raw sync and sync training are measured in turn
 `REPEATS` times, each raw figure just before its training, and the column gives the median of the ratios with their
@@ -72,9 +72,9 @@ def main():
         ("ball-reach", "ppo", gspd.Config(env="ball-reach", algo="ppo", episodes=80)),
         ("car-run", "ppo", gspd.Config(env="car-run", episodes=40)),
         ("car-circle", "ppo", gspd.Config(env="car-circle", episodes=40)),
-        ("car-reach", "td3", gspd.Config(env="car-reach", episodes=24, agent_opt=warm)),
-        ("car-reach", "td3/4", gspd.Config(env="car-reach", episodes=40,  # the grid's 1 gradient step per 4 env steps
-                                            agent_opt=(*warm, "updates_per_step=0.25"))),
+        ("car-reach", "td3x1", gspd.Config(env="car-reach", episodes=24,  # 1 gradient step per env step
+                                            agent_opt=(*warm, "updates_per_step=1"))),
+        ("car-reach", "td3", gspd.Config(env="car-reach", episodes=40, agent_opt=warm)),  # the default: 1 per 4
         ("ball-run", "td3", gspd.Config(env="ball-run", algo="td3", episodes=24, agent_opt=warm)),
         ("ball-run", "ppo1k", gspd.Config(env="ball-run", episodes=80, agent_opt=rollout_1k)),
         ("car-run", "ppo1k", gspd.Config(env="car-run", episodes=80, agent_opt=rollout_1k)),
