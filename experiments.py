@@ -26,6 +26,7 @@ from pathlib import Path
 
 import envs
 import gspd
+import runfolder
 
 # A grid adds only measurements to the learner a single run gets: PPO logs the variance of its constraint-gradient
 # estimate (the N sweep plots it; training is unchanged, tested).
@@ -61,7 +62,7 @@ class Run:
 
 def from_folder(run_dir: Path) -> Run:
     """A run folder as a Run: its full curves, today's summary of its rows, its eval.json if any."""
-    rows = gspd.read_csv(run_dir / "progress.csv")
+    rows = runfolder.read_csv(run_dir / "progress.csv")
     ev = run_dir / "eval.json"
     return Run(gspd.load_config(run_dir), {key: [r[key] for r in rows] for key in CURVES}, gspd.summarize(rows),
                json.loads(ev.read_text()) if ev.is_file() else None)
@@ -88,13 +89,16 @@ def commit() -> str:
 
 
 def write_record(path: Path, run_dir: Path, summary: dict, ev: dict) -> None:
-    """The record of a finished, evaluated run, written atomically (a crash leaves the old file or none)."""
-    rows = gspd.read_csv(run_dir / "progress.csv")
+    """The record of a finished, evaluated run, written atomically (a crash leaves the old file or none). Records
+    travel: their config's `out` is the default, not the folder of the machine that made them (`same_run` ignores
+    it), and the summary names the machines that trained the run."""
+    rows = runfolder.read_csv(run_dir / "progress.csv")
     every = max(1, len(rows) // CURVE_POINTS)
     kept = rows[every - 1::every] + ([rows[-1]] if len(rows) % every else [])
-    record = {"commit": commit(), "config": json.loads((run_dir / "config.json").read_text()), "summary": summary,
+    config = {**json.loads((run_dir / "config.json").read_text()), "out": gspd.Config.out}
+    record = {"commit": commit(), "config": config, "summary": summary,
               "eval": ev, "curves": {key: [r[key] for r in kept] for key in CURVES},
-              "updates": gradient_stats(gspd.read_csv(run_dir / "updates.csv"))}
+              "updates": gradient_stats(runfolder.read_csv(run_dir / "updates.csv"))}
     tmp = path.with_suffix(".json.tmp")
     tmp.write_text(json.dumps(record))
     os.replace(tmp, path)
@@ -140,7 +144,7 @@ def run_one(cfg_fields: dict, records: str, eval_episodes: int = EVAL_EPISODES) 
     run_dir = Path(cfg.out) / cfg.name
     run = read_record(path)
     if run is None:
-        with gspd.hold(run_dir, wait=True):
+        with runfolder.hold(run_dir, wait=True):
             run = read_record(path)
             if run is None:
                 return make_record(cfg, run_dir, path, eval_episodes)
@@ -159,7 +163,7 @@ def make_record(cfg: gspd.Config, run_dir: Path, path: Path, eval_episodes: int)
         resume = (run_dir / "checkpoint.pt").is_file()
         if not resume:  # died before its first checkpoint: nothing to keep but the lock, which is ours
             for p in run_dir.iterdir():
-                if p.name != gspd.LOCK:
+                if p.name != runfolder.LOCK:
                     p.unlink()
         summary = gspd.launch(cfg, run_dir, resume=resume)
     ev_path = run_dir / "eval.json"

@@ -8,8 +8,9 @@ An episode has T steps, t = 0..T-1 (the paper writes t = 0..T; we count steps, s
   dual step          lam <- max(0, lam - eta_lam * (S - (1 - delta)))                     (Alg. 1, line 10)
 so lam rises after an unsafe episode (S = 0) and falls after a safe one: it settles where P(S = 1) = 1 - delta.
 lam is counted in units of the reward's scale u = (1 - gamma) * sigma_G (sigma_G: the running std of the discounted
-returns, tracked by the agent): the agent maximises r_t + lam * u * g_t, so one eta_lam serves tasks whose rewards
-differ 100-fold (docs/learner.md). --agent-opt lam_in_reward_units=0 gives the literal r_t + lam * g_t.
+returns, tracked by the agent): the agent maximises r_t + w * g_t with w = lam * u (agents.lagrangian_weight), so one
+eta_lam serves tasks whose rewards differ 100-fold (docs/learner.md). --agent-opt lam_in_reward_units=0 gives the
+literal r_t + lam * g_t.
 N = 0 is the cumulative CMDP constraint (CSRL, eq. 4); N = T-1 makes g_{T-1} = S the only non-zero term
 (PSRL, eq. 2); lam fixed at 0 is unconstrained RL. Theorem 2: if sum_t E[g_t] >= T - N - delta then
 P(S = 1) >= 1 - delta. --dual-on count steps lam on that constraint itself, the episode's count sum_t g_t
@@ -18,8 +19,9 @@ against T - N - budget, instead of on S; with N = 0 it is the CMDP of eq. (4) as
 
 Episodes run in lockstep batches of --num-envs (every task ends only at its horizon), all with the lam of
 the batch's start; after the batch, one dual step per finished episode, in order. The envs step in this
-process or in worker processes (--vector), with bit-identical results. The live view and the GIFs are in
-watch.py, the grids (table, frontier, sweep) in experiments.py. Usage:
+process or in worker processes (--vector), with bit-identical results. The run folder's files are in runfolder.py,
+the divergence guard in divergence.py, the live view and the GIFs in watch.py, the grids (table, frontier, sweep) in
+experiments.py. Usage:
   python gspd.py --env ball-run --N 5            train (live table; Ctrl-C stops cleanly, --resume continues)
   python gspd.py eval runs/ball-run-N5-ppo-s0    evaluate the saved policy, with a Clopper-Pearson bound
       ... --gif ball-run.gif                     and watch its first evaluation episode
@@ -27,8 +29,6 @@ watch.py, the grids (table, frontier, sweep) in experiments.py. Usage:
 """
 from __future__ import annotations
 
-import csv
-import fcntl
 import json
 import math
 import os
@@ -37,7 +37,6 @@ import signal
 import sys
 import time
 from collections import deque
-from contextlib import contextmanager
 from dataclasses import asdict, dataclass, field, fields, replace
 from functools import partial
 from pathlib import Path
@@ -48,7 +47,9 @@ import torch
 from click.core import ParameterSource
 
 import envs
+import runfolder
 from agents import PPO, TD3, PPOConfig, TD3Config
+from divergence import Diverged, DivergenceGuard, suspects
 from watch import Film, Reporter
 
 ALGOS = ("ppo", "td3")
@@ -71,32 +72,32 @@ def flag(name: str) -> str:
 class Config:
     # run
     env: str = field(default="ball-run", metadata={"help": "Task: Ball or Car agent x Run, Circle or Reach."})
-    episodes: int = field(default=3000, metadata={"help": "Training episodes k (the paper: 3000). If not a multiple of --num-envs, the last batch runs only the episodes left; they count like any other, but the agent does not learn from them."})
+    episodes: int = field(default=3000, metadata={"help": "Training episodes k (the paper: 3000); exact: the last batch may be narrower (docs/conventions.md)."})
     seed: int = field(default=0, metadata={"help": "Seed of networks, exploration and every episode's start state."})
     window: int = field(default=100, metadata={"help": "Episodes in the running averages of return and safety (the paper: 100)."})
-    out: str = field(default="runs", metadata={"help": "Folder that receives the run folder <env>-N<N>-<algo>-s<seed>/ (N<N> reads unconstrained with --unconstrained)."})
+    out: str = field(default="runs", metadata={"help": "Folder of the run folders, each named <env>-<setting>-<algo>-s<seed>, e.g. ball-run-N5-ppo-s0."})
     live: bool = field(default=True, metadata={"help": "Live table in a terminal; --no-live prints plain lines."})
     # env
     horizon: int = field(default=200, metadata={"help": "Episode length T in steps (the paper: 200)."})
     num_envs: int = field(default=8, metadata={"help": "Episodes rolled out side by side (batched inference)."})
-    vector: str = field(default="auto", metadata={"help": "Where the envs step: sync in this process; async split over one process per core, this one and workers; auto is async where make bench-train measured it faster in training (car-run, car-circle), sync elsewhere, and sync in the runs of a grid, which gives every core a run already (docs/speed.md). Rows are bit-identical either way."})
+    vector: str = field(default="auto", metadata={"help": "Where the envs step: sync here, async in a process per core, auto: async on car-run and car-circle; same rows."})
     # gspd
-    N: int = field(default=5, metadata={"help": "Window of the generalized constraint, eq. (5): g_t is the product of the last N+1 safety indicators. 0 = CSRL (cumulative), T = PSRL (whole episode, N = horizon-1)."})
+    N: int = field(default=5, metadata={"help": "Window of eq. (5): g_t is the product of the last N+1 safety indicators; 0 = CSRL, T = PSRL (horizon-1)."})
     unconstrained: bool = field(default=False, metadata={"help": "Keep lam at 0 and make no dual steps: plain RL, the paper's upper bound on return."})
     delta: float = field(default=0.05, metadata={"help": "Allowed failure probability: the target is P(episode safe) >= 1 - delta (the paper: 0.05)."})
     lam0: float = field(default=0.0, metadata={"help": "Initial dual variable lam^0 (the paper: 0)."})
-    lam_lr: float | None = field(default=None, metadata={"help": "Dual step size eta_lam, for lam in units of the reward's scale (docs/learner.md) [default: 0.2 for sgd and pid, 0.04 for bounded]. Not given in the paper."})
+    lam_lr: float | None = field(default=None, metadata={"help": "Dual step size eta_lam, not given in the paper, for lam in reward units [default: 0.2; bounded: 0.04]."})
     lam_max: float | None = field(default=None, metadata={"help": "Optional cap on lam, so a run that cannot be made safe does not blow up [default: no cap]."})
-    dual_on: str = field(default="episode", metadata={"help": "What the dual step measures. episode: Algorithm 1, line 10, on the episode's safety S. count: problem (5)'s own constraint, the episode's window violations V = (T - N) - sum_t g_t against a --budget: lam <- [lam + eta_lam * (V - budget) / (T - N)]_+; with N = 0, V is the episode's cost and this is the CMDP of eq. (4), PPO-Lagrangian's dual."})
-    budget: float | None = field(default=None, metadata={"help": "With --dual-on count: the allowed expected window violations per episode, E[V] <= budget (with N = 0, the expected cost per episode) [default: delta, Theorem 2's threshold sum_t E[g_t] >= T - N - delta, which implies P(S = 1) >= 1 - delta]."})
-    dual: str = field(default="pid", metadata={"help": "Dual update. sgd: the paper's step (Algorithm 1, line 10). pid: that step as the integral of a PID controller on a running average of S (Stooke et al., 2020). bounded: the PID with an integral that steps by the t-statistic of the last --dual-window errors, clipped to +-2, so it falls as fast as it rises (docs/learner.md)."})
+    dual_on: str = field(default="episode", metadata={"help": "What the dual steps on: episode, its safety S (Algorithm 1); count, its window violations vs --budget."})
+    budget: float | None = field(default=None, metadata={"help": "--dual-on count: allowed expected window violations per episode [default: delta, Theorem 2's threshold]."})
+    dual: str = field(default="pid", metadata={"help": "Dual: sgd, the paper's step (Alg. 1, line 10); pid, a PID around it; bounded, a PID stepped by a t-statistic."})
     dual_window: int = field(default=100, metadata={"help": "bounded dual: the episodes whose errors set the integral's step."})
     pid_kp: float = field(default=10.0, metadata={"help": "PID dual: gain on the error (1 - delta) - S_avg."})
     pid_kd: float = field(default=0.0, metadata={"help": "PID dual: gain on the error's rise since the last episode."})
     pid_avg: float = field(default=0.95, metadata={"help": "PID dual: S_avg <- pid_avg * S_avg + (1 - pid_avg) * S, about 1/(1 - pid_avg) episodes."})
     # agent
     algo: str | None = field(default=None, metadata={"help": "RL-Algo of Algorithm 1 [default: ppo, td3 on car-reach, as in the paper]."})
-    agent_opt: tuple[str, ...] = field(default=(), metadata={"help": "Agent hyper-parameter as NAME=VALUE, repeatable, e.g. --agent-opt hidden=64 (the fields of PPOConfig / TD3Config in agents/)."})
+    agent_opt: tuple[str, ...] = field(default=(), metadata={"help": "Agent hyper-parameter NAME=VALUE, repeatable, e.g. hidden=64: a field of PPOConfig or TD3Config."})
 
     def __post_init__(self):
         """Check every field once; the CLI turns these errors into exit code 2."""
@@ -275,9 +276,8 @@ class Dual:
         return {"integral": self.integral, "avg": self.avg, "lam": self.lam, "errors": list(self.errors)}
 
     def load_state_dict(self, d: dict) -> None:
-        self.integral, self.lam = d["integral"], d["lam"]
-        self.errors.extend(d.get("errors", ()))  # checkpoints from before the bounded dual keep none
-        self.avg = d["avg"] if "avg" in d else d["s_avg"]  # checkpoints from before the count dual name it s_avg
+        self.integral, self.lam, self.avg = d["integral"], d["lam"], d["avg"]
+        self.errors.extend(d["errors"])
 
 
 def clopper_pearson_lower(k: int, n: int, alpha: float = 0.05) -> float:
@@ -328,58 +328,6 @@ def statistic(episodes: int, window: int, last: int = LAST) -> str:
 
 # ---------------------------------------------------------------------------------------------- the loop
 
-CHECKPOINT_EVERY = 500  # episodes; also at the end and on Ctrl-C. Resume drops progress rows after the checkpoint.
-
-
-class Diverged(Exception):
-    """A non-finite action, loss or parameter: training cannot go on (the CLI says so and exits with 1)."""
-
-
-class DivergenceGuard:
-    """Spots the first non-finite action, loss or parameter of any agent, from what the loop sees of it.
-
-    Losses are the stats of `update()` whose key ends in "loss", each watched from its first finite value
-    on: an agent may report a loss it has not computed yet as NaN (TD3's actor loss before its first
-    delayed step), and other stats are NaN by design at times (PPO's explained variance of constant
-    returns). The parameters, of every torch module the agent holds, are checked at the end of each batch,
-    so no checkpoint holds a non-finite one; per update they would cost TD3 about 2 %, and a broken
-    actor or critic shows in the next action or loss anyway.
-    """
-
-    def __init__(self, agent, update_rows=()):
-        """`update_rows`: the run's rows of updates.csv so far, so a resumed run counts and watches on."""
-        self.modules = {name: m for name, m in vars(agent).items() if isinstance(m, torch.nn.Module)}
-        self.updates = sum(u["updates"] for u in update_rows)  # calls of agent.update() in the run so far
-        self.losses = {key for u in update_rows for key, v in u.items() if key.endswith("loss") and math.isfinite(v)}
-
-    def check_action(self, action: np.ndarray, t: int) -> None:
-        if not np.isfinite(action).all():
-            i = np.flatnonzero(~np.isfinite(action).all(axis=1))[0]
-            raise Diverged(f"at step {t} the action of env {i} is {action[i]} (after update {self.updates})")
-
-    def check_update(self, stats: dict[str, float]) -> None:
-        self.updates += 1
-        self.losses |= {key for key, v in stats.items() if key.endswith("loss") and math.isfinite(v)}
-        bad = [f"{key} = {v}" for key, v in stats.items() if key in self.losses and not math.isfinite(v)]
-        if bad:
-            raise Diverged(f"update {self.updates} returned {', '.join(bad)}")
-
-    def check_parameters(self) -> None:
-        bad = [name for name, m in self.modules.items() if not all(p.isfinite().all() for p in m.parameters())]
-        if bad:
-            raise Diverged(f"after update {self.updates} the parameters of {', '.join(bad)} are not all finite")
-
-
-def suspects(cfg: Config, lam: float) -> str:
-    """The settings that most often make a run diverge, with their values in this run."""
-    opts = asdict(cfg.agent_config())
-    out = [f"--agent-opt {key}={opts[key]}" for key in ("lr", "max_grad_norm") if key in opts]
-    if lam > 0:  # lam scales the training reward r + lam * g
-        out.append(f"lam = {lam:.4g} (--lam-lr {cfg.lam_lr}, "
-                   + ("no --lam-max)" if cfg.lam_max is None else f"--lam-max {cfg.lam_max})"))
-    return ", ".join(out)
-
-
 def make_agent(cfg: Config, obs_dim: int, act_dim: int):
     return (PPO if cfg.algo == "ppo" else TD3)(obs_dim, act_dim, cfg.num_envs, cfg.agent_config(), seed=cfg.seed)
 
@@ -401,6 +349,10 @@ def rollout(vec: envs.Lockstep, agent, seeds: list[int], deterministic: bool, N:
     transitions go to the agent (reward and g apart), it updates when ready, and `guard` (a
     DivergenceGuard) checks every action, every update and, at the end, the parameters. `on_step(t, r, c)`
     is called after every step t = 1..T (eval counts goals and films there).
+
+    Line 3's Lagrangian reward L_t = r_t + w * g_t is formed in the agent's update, from the critics of r and g:
+    w = agents.lagrangian_weight(lam, gamma, sigma_G, ...) = lam * u, lam in units of the reward's scale
+    u = (1 - gamma) * sigma_G (or w = lam, the paper's literal L_t, with lam_in_reward_units=0).
     """
     obs = vec.reset(seeds)
     n = len(seeds)
@@ -421,7 +373,7 @@ def rollout(vec: envs.Lockstep, agent, seeds: list[int], deterministic: bool, N:
         if learn is not None:
             agent.store(obs, action, r, g, terminated, truncated, next_obs)   # line 4: r and g kept apart
             if agent.ready():
-                updates.append(agent.update(learn))       # lines 6-8: primal step on r + lam * g
+                updates.append(agent.update(learn))       # lines 3, 6-8: primal step on L_t = r_t + w * g_t
                 guard.check_update(updates[-1])
         obs = next_obs
         if (terminated | truncated).all():                # lockstep: every task ends only at the horizon
@@ -430,8 +382,10 @@ def rollout(vec: envs.Lockstep, agent, seeds: list[int], deterministic: bool, N:
             return ret, cost, S, g_sum, updates
 
 
-def train(cfg: Config, run_dir: Path | None = None, resume: bool = False, on_batch=None) -> list[dict]:
-    """Algorithm 1. Returns one row per episode; with `run_dir`, also writes the run's files.
+def train(cfg: Config, run_dir: Path | None = None, resume: bool = False, on_batch=None,
+          machines: list | None = None) -> list[dict]:
+    """Algorithm 1. Returns one row per episode; with `run_dir`, also writes the run's files, its checkpoint naming
+    the machines that trained it (`runfolder.trained_on`), which `machines`, a list, receives for summary.json.
 
     Exactly cfg.episodes episodes run. If that is not a multiple of num_envs, the last batch runs only the
     episodes left: they are rows and dual steps like any other, but the agent acts in them without learning
@@ -448,15 +402,19 @@ def train(cfg: Config, run_dir: Path | None = None, resume: bool = False, on_bat
         agent = make_agent(cfg, vec.observation_space.shape[0], vec.action_space.shape[0])
         dual, rows, update_rows = Dual(cfg), [], []
         if resume:  # back to the checkpoint: rows written after it are dropped and made again
-            ckpt = load_checkpoint(run_dir, agent)
+            ckpt = runfolder.load_checkpoint(run_dir, agent)
             dual.load_state_dict(ckpt["dual"])
-            rows = read_csv(run_dir / "progress.csv", upto=ckpt["episode"])
-            update_rows = read_csv(run_dir / "updates.csv", upto=ckpt["episode"])
+            rows = runfolder.read_csv(run_dir / "progress.csv", upto=ckpt["episode"])
+            update_rows = runfolder.read_csv(run_dir / "updates.csv", upto=ckpt["episode"])
             if len(rows) < ckpt["episode"]:
                 raise click.UsageError(f"{run_dir}/progress.csv ends at episode {len(rows)}, before the checkpoint's "
                                        f"episode {ckpt['episode']}: the folder was cut short (restore it from a copy, "
                                        "or start the run again in a new folder)")
-        logs = (CsvLog(run_dir / "progress.csv", rows), CsvLog(run_dir / "updates.csv", update_rows)) if run_dir else None
+        logs, machines = None, [] if machines is None else machines
+        if run_dir:  # a checkpoint from before machines were recorded names none
+            machines += runfolder.trained_on(ckpt.get("machines", []) if resume else [])
+            logs = (runfolder.CsvLog(run_dir / "progress.csv", rows),
+                    runfolder.CsvLog(run_dir / "updates.csv", update_rows))
         guard = DivergenceGuard(agent, update_rows)
         stop = {"now": False}
 
@@ -472,7 +430,7 @@ def train(cfg: Config, run_dir: Path | None = None, resume: bool = False, on_bat
                 k = len(rows)
                 n = min(cfg.num_envs, cfg.episodes - k)  # the last batch runs only the episodes left
                 seeds = [episode_seed(cfg.seed, 0, k + i) for i in range(n)]
-                # lines 2-8: roll out with lam^k frozen, the agent updating on r + lam^k * g when ready
+                # lines 2-8: roll out with lam^k frozen, the agent updating on r + w(lam^k) * g when ready (`rollout`)
                 lam_k = dual.lam
                 learn = lam_k if n == cfg.num_envs else None  # a narrower batch is not learned from (see above)
                 try:
@@ -498,12 +456,12 @@ def train(cfg: Config, run_dir: Path | None = None, resume: bool = False, on_bat
                     if updates:  # the batch's updates, averaged (TD3 makes one per step)
                         logs[1].write([{"episode": len(rows), "updates": len(updates),
                                         **{key: float(np.mean([u[key] for u in updates])) for key in updates[0]}}])
-                    if len(rows) // CHECKPOINT_EVERY > k // CHECKPOINT_EVERY:
-                        save_checkpoint(run_dir, agent, dual, len(rows))
+                    if len(rows) // runfolder.CHECKPOINT_EVERY > k // runfolder.CHECKPOINT_EVERY:
+                        runfolder.save_checkpoint(run_dir, agent, dual, len(rows), machines)
                 if on_batch:
                     on_batch(rows)
             if logs:  # not on an abort: mid-batch state is not a place to resume from
-                save_checkpoint(run_dir, agent, dual, len(rows))
+                runfolder.save_checkpoint(run_dir, agent, dual, len(rows), machines)
         finally:
             signal.signal(signal.SIGINT, old_handler)
             for log in logs or ():
@@ -511,116 +469,20 @@ def train(cfg: Config, run_dir: Path | None = None, resume: bool = False, on_bat
         return rows
 
 
-class CsvLog:
-    """A CSV file of rows (progress.csv: one per episode; updates.csv: one per batch), flushed as it goes.
-
-    It starts with `rows`, the rows kept on resume; the columns are the keys of the first row.
-    """
-
-    def __init__(self, path: Path, rows: list[dict]):
-        self.file, self.csv = open(path, "w", newline=""), None
-        self.write(rows)
-
-    def write(self, rows):
-        for row in rows:
-            if self.csv is None:
-                self.csv = csv.DictWriter(self.file, list(row))
-                self.csv.writeheader()
-            self.csv.writerow(row)
-        self.file.flush()
-
-    def close(self):
-        self.file.close()
-
-
-def read_csv(path: Path, upto: int | None = None) -> list[dict]:
-    """The rows of a CsvLog, as numbers; with `upto`, only those of episodes up to it (a resume keeps no more).
-
-    A last line without its line end is one a crash tore while writing it: it is dropped, as are all lines after
-    the rows kept. A malformed row among those kept is a usage error naming the file and the line.
-    """
-    ints = {"episode", "steps", "safe", "updates"}
-    with open(path, newline="") as f:
-        lines = f.read().splitlines(keepends=True)
-    if lines and not lines[-1].endswith("\n"):
-        lines.pop()
-    rows = []
-    for number, row in enumerate(csv.DictReader(lines), start=2):  # line 1 is the header
-        try:
-            if upto is not None and int(row["episode"]) > upto:
-                break
-            rows.append({k: (int(v) if k in ints else float(v)) for k, v in row.items()})
-        except (TypeError, ValueError, KeyError):
-            raise click.UsageError(f"{path}, line {number}, is not a row of numbers under the header's "
-                                   f"{len(row)} columns: {lines[number - 1].strip()!r}. The run folder is damaged "
-                                   "there; restore it from a copy, or start the run again in a new folder") from None
-    return rows
-
-
-def save_checkpoint(run_dir: Path, agent, dual: Dual, episode: int) -> None:
-    """Agent (networks, optimizers, normaliser, RNG states), the dual's state and the episode count, written atomically."""
-    tmp = run_dir / "checkpoint.pt.tmp"
-    torch.save({"agent": agent.state_dict(), "dual": dual.state_dict(), "lam": dual.lam, "episode": episode}, tmp)
-    os.replace(tmp, run_dir / "checkpoint.pt")
-
-
-LOCK = ".lock"  # the file of a run folder that the process training into it holds (`hold`)
-
-
-@contextmanager
-def hold(run_dir: Path, wait: bool = False):
-    """Hold a run folder, made if need be, for training into it: two processes training one run would write its files
-    over each other. Its lock is an flock on RUN_DIR/.lock, which the OS releases when the holder ends, however it
-    ends, so a killed run leaves no stale lock; the holder writes its pid there. A folder held by another process is
-    a usage error naming that pid, or with `wait`, waited for."""
-    run_dir.mkdir(parents=True, exist_ok=True)
-    fd = os.open(run_dir / LOCK, os.O_RDWR | os.O_CREAT, 0o644)
-    try:
-        try:
-            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except BlockingIOError:
-            if not wait:
-                pid = os.pread(fd, 32, 0).decode().strip()
-                raise click.UsageError(f"{run_dir} is in use: {f'process {pid}' if pid else 'another process'} is "
-                                       "training it, and a run folder takes one process at a time; wait for it to "
-                                       "end, or stop it") from None
-            fcntl.flock(fd, fcntl.LOCK_EX)
-        os.ftruncate(fd, 0)
-        os.pwrite(fd, f"{os.getpid()}\n".encode(), 0)
-        yield
-    finally:
-        os.close(fd)  # and with it the lock
-
-
 def launch(cfg: Config, run_dir: Path, resume: bool = False, on_batch=None) -> dict | None:
-    """Train into a run folder, new or resumed, that the caller holds (`hold`); at the end write summary.json and
-    return it (None if stopped)."""
+    """Train into a run folder, new or resumed, that the caller holds (`runfolder.hold`); at the end write
+    summary.json and return it (None if stopped)."""
     if not resume:
         # the agent's hyper-parameters as resolved now, so a default changed later does not change what the run was
         (run_dir / "config.json").write_text(json.dumps({**asdict(cfg), "agent": asdict(cfg.agent_config())}, indent=2))
-    rows = train(cfg, run_dir, resume=resume, on_batch=on_batch)
+    machines = []
+    rows = train(cfg, run_dir, resume=resume, on_batch=on_batch, machines=machines)
     if len(rows) < cfg.episodes:
         return None
-    summary = {**summarize(rows), "episodes": len(rows), "steps": rows[-1]["steps"], "wall_time_s": rows[-1]["time"]}
+    summary = {**summarize(rows), "episodes": len(rows), "steps": rows[-1]["steps"], "wall_time_s": rows[-1]["time"],
+               "machines": machines}
     (run_dir / "summary.json").write_text(json.dumps(summary, indent=2))
     return summary
-
-
-def load_checkpoint(run_dir: Path, agent) -> dict:
-    """Load checkpoint.pt's agent state into `agent` and return the checkpoint. A file torch cannot read (cut short,
-    or not a checkpoint) and one of another version are usage errors, one sentence each."""
-    path = run_dir / "checkpoint.pt"
-    try:
-        ckpt = torch.load(path, weights_only=False)
-    except Exception as e:  # torch raises what its zip and pickle readers raise: OSError, RuntimeError, EOFError, ...
-        raise click.UsageError(f"{path} cannot be read ({type(e).__name__}: {e}): it is cut short or not a gspd "
-                               "checkpoint; restore it from a copy, or start the run again in a new folder") from None
-    try:
-        agent.load_state_dict(ckpt["agent"])
-    except (KeyError, RuntimeError, TypeError) as e:
-        raise click.UsageError(f"{run_dir}/checkpoint.pt does not fit this version of gspd ({type(e).__name__}: {e}); "
-                               f"use the commit that made the run") from None
-    return ckpt
 
 
 def load_config(run_dir: Path) -> Config:
@@ -661,7 +523,7 @@ def evaluate(cfg: Config, run_dir: Path, episodes: int, film: Film | None = None
     torch.set_num_threads(1)
     with make_envs(cfg, min(cfg.num_envs, episodes), render=film.episodes if film else 0) as vec:
         agent = make_agent(cfg, vec.observation_space.shape[0], vec.action_space.shape[0])
-        ckpt = load_checkpoint(run_dir, agent)
+        ckpt = runfolder.load_checkpoint(run_dir, agent)
         results = {}
         for stochastic in (False, True):
             if stochastic:
@@ -768,8 +630,8 @@ def cli(ctx, resume, **options):
         cfg = make_config(**options)
         run_dir = Path(cfg.out) / cfg.name
     try:
-        with hold(run_dir):
-            if not resume and any(p.name != LOCK for p in run_dir.iterdir()):
+        with runfolder.hold(run_dir):
+            if not resume and any(p.name != runfolder.LOCK for p in run_dir.iterdir()):
                 raise click.UsageError(f"{run_dir} exists already: continue it with --resume {run_dir}, "
                                        "or pick another --seed or --out")
             with Reporter(cfg, live=cfg.live and sys.stdout.isatty()) as report:
@@ -780,7 +642,7 @@ def cli(ctx, resume, **options):
                      "from it with the same settings (so it would diverge here again); for other settings, start a "
                      "new run with another --out.")
         else:
-            where = (f"No checkpoint was saved before this (the first comes at episode {CHECKPOINT_EVERY}): remove "
+            where = (f"No checkpoint was saved before this (the first comes at episode {runfolder.CHECKPOINT_EVERY}): remove "
                      f"{run_dir}, or pick another --out, to start again with other settings.")
         raise click.ClickException(f"{e}\n{where}")
     except envs.WorkerError as e:  # exit code 1, one message, and no worker left waiting

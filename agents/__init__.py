@@ -1,4 +1,5 @@
-"""Hand-written RL agents for gspd; both value r and g with critics of their own and weigh them with the λ passed to update()."""
+"""Hand-written RL agents for gspd; both value r and g with critics of their own and weigh them with the λ passed to
+update(): each maximises r + w·g, w = lagrangian_weight(λ, γ, σ_G, lam_in_reward_units) (agents/lagrangian.py)."""
 
 from __future__ import annotations
 
@@ -6,6 +7,7 @@ from typing import Protocol
 
 import numpy as np
 
+from .lagrangian import lagrangian_weight
 from .ppo import PPO, PPOConfig
 from .td3 import TD3, TD3Config
 
@@ -22,4 +24,4 @@ class Agent(Protocol):
     def load_state_dict(self, d: dict) -> None: ...
 
 
-__all__ = ["Agent", "PPO", "PPOConfig", "TD3", "TD3Config"]
+__all__ = ["Agent", "PPO", "PPOConfig", "TD3", "TD3Config", "lagrangian_weight"]

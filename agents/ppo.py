@@ -12,9 +12,9 @@ uses a rollout of `rollout_steps` steps from each of `num_envs` envs; s'_t is th
     GAE              Â_t = δ_t + γ·λ_GAE·(1 − done_t)·Â_{t+1},   done_t = term_t or trunc_t
     value targets    R_t = Â_t + V(s_t), per critic; λ appears in neither
     policy advantage Â_t = z(σ_G·Â^r_t − λ_raw·Â^h_t / (1 − γ))    z: standardised per minibatch (`combine`)
-                     λ_raw = λ·(1 − γ)·σ_G, λ the value passed to update() in units of the reward's scale
-                     (lam_in_reward_units, the default; then Â_t = z(Â^r_t − λ·Â^h_t): each critic in its own
-                     units), or λ_raw = λ with lam_in_reward_units=0
+                     λ_raw = λ·(1 − γ)·σ_G (`lagrangian_weight`), λ the value passed to update() in units of
+                     the reward's scale (lam_in_reward_units, the default; then Â_t = z(Â^r_t − λ·Â^h_t): each
+                     critic in its own units), or λ_raw = λ with lam_in_reward_units=0
     ratio            ρ_t = π_θ(a_t|s_t) / π_old(a_t|s_t)
     loss             −E[min(ρ_t Â_t, clip(ρ_t, 1−ε, 1+ε) Â_t)] + c_v·½E[Σ_critics (V(s_t) − R_t)²] − c_e·E[H(π_θ)]
 
@@ -34,6 +34,7 @@ import numpy as np
 import torch
 from torch import nn
 
+from .lagrangian import lagrangian_weight
 from .stacked import StackedMLP
 
 
@@ -267,7 +268,7 @@ class PPO:
 
         obs, actions = self._normalise(buf.obs), torch.as_tensor(buf.actions)
         advantages, returns, values = self.advantages()
-        lam_r = lam * (1 - cfg.gamma) * self.reward_scale() if cfg.lam_in_reward_units else lam  # raw units
+        lam_r = lagrangian_weight(lam, cfg.gamma, self.reward_scale(), cfg.lam_in_reward_units)  # after the scale moved
         with torch.no_grad():
             old_logp = self.actor.dist(obs).log_prob(actions).sum(-1)
         g_stats = self._g_grad_stats(obs, actions) if cfg.measure_g_grad else {}  # at the behaviour policy

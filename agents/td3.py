@@ -9,9 +9,9 @@ TD3-Lagrangian layout). Actions live in [-1, 1], so every noise scale is in acti
                      (only a termination zeroes the bootstrap; a time-limit truncation does not)
     critic loss      Σ_i E[(Q_ri(s, a) − y_r)²] + Σ_i E[(Q_gi(s, a) − y_g)²]
     actor loss       −E[Q_r1(s, μ(s)) + λ_raw·Q_g1(s, μ(s))] / (1 + λ_raw), every `policy_delay` critic steps,
-                     λ_raw = λ·(1 − γ)·σ_G, λ the value passed to update() in units of the reward's scale
-                     (σ_G: running std of the discounted returns G_t = γ·G_{t−1} + r_t, as PPO's; λ_raw = λ
-                     with lam_in_reward_units=0), the only place λ enters; followed by
+                     λ_raw = λ·(1 − γ)·σ_G (`lagrangian_weight`), λ the value passed to update() in units of
+                     the reward's scale (σ_G: running std of the discounted returns G_t = γ·G_{t−1} + r_t, as
+                     PPO's; λ_raw = λ with lam_in_reward_units=0), the only place λ enters; followed by
     target nets      θ' ← τ·θ + (1 − τ)·θ'
     behaviour        a = clip(μ(s) + N(0, σ²), −1, 1), uniform in [-1, 1] for the first warmup_steps
 
@@ -31,6 +31,7 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
+from .lagrangian import lagrangian_weight
 from .ppo import RunningMeanStd
 from .stacked import StackedMLP
 
@@ -171,7 +172,7 @@ class TD3:
         cfg = self.cfg
         steps = round(self.credit)
         self.credit -= steps
-        lam = lam * (1 - cfg.gamma) * self.ret_rms.std() if cfg.lam_in_reward_units else lam  # raw units
+        lam = lagrangian_weight(lam, cfg.gamma, self.ret_rms.std(), cfg.lam_in_reward_units)  # raw units
         critic_losses, actor_losses, q_r, q_g = [], [], [], []
         for _ in range(steps):
             idx = self.rng.integers(0, self.buffer.size, cfg.batch_size)

@@ -9,6 +9,7 @@ from click.testing import CliRunner
 
 import envs
 import gspd
+import runfolder
 
 pytestmark = pytest.mark.xdist_group("crash")  # the tests share one killed run: one worker runs them all
 
@@ -21,7 +22,7 @@ def killed_run(args):
     """gspd's CLI in a process of its own (started as gspd starts its workers: forked on Linux) that checkpoints every
     4 episodes and kills itself with SIGKILL, as `kill -9` would, right after the rows of episode 10 are written:
     two batches after its checkpoint at episode 8."""
-    gspd.CHECKPOINT_EVERY = 4
+    runfolder.CHECKPOINT_EVERY = 4
     report = gspd.Reporter.__call__
 
     def report_then_die(self, rows):
@@ -40,7 +41,7 @@ def rows(path):
 
 def files(run_dir):
     """The run's files, each by time and size; not the lock, whose holder writes its pid there."""
-    return {p.name: (p.stat().st_mtime_ns, p.stat().st_size) for p in run_dir.iterdir() if p.name != gspd.LOCK}
+    return {p.name: (p.stat().st_mtime_ns, p.stat().st_size) for p in run_dir.iterdir() if p.name != runfolder.LOCK}
 
 
 @pytest.fixture(scope="module")

@@ -4,6 +4,7 @@ import json
 import shutil
 import time
 from dataclasses import asdict, replace
+from pathlib import Path
 
 import click
 import pytest
@@ -12,6 +13,7 @@ from click.testing import CliRunner
 import envs
 import experiments
 import gspd
+import runfolder
 
 pytestmark = pytest.mark.xdist_group("experiments")  # the tests share one grid: one worker runs them all
 
@@ -53,6 +55,7 @@ def test_table_runs_the_five_settings_records_them_and_draws_from_the_records(gr
     assert rec["config"]["dual_on"] == "count" and rec["config"]["budget"] == 0.05  # Theorem 2's threshold, d = delta
     assert rec["config"]["vector"] == "sync"  # in a grid, where every core has a run, a run steps its envs itself
     assert rec["curves"]["episode"] == [1, 2, 3, 4] and rec["eval"]["episodes"] == 4 and rec["commit"]
+    assert rec["config"]["out"] == "runs" and rec["summary"]["machines"] == [runfolder.machine()]  # records travel
 
 
 def test_a_grid_restarted_from_its_records_trains_only_what_is_missing(grid_dir, tmp_path):
@@ -148,7 +151,7 @@ def test_a_run_another_process_trains_is_waited_for_and_its_record_read(tmp_path
     other = envs.worker_context().Process(target=experiments.run_one, args=(asdict(cfg), str(records), 4))
     other.start()  # another grid's worker, training the run
     try:
-        while not (run_dir / gspd.LOCK).is_file() or (run_dir / gspd.LOCK).read_text() != f"{other.pid}\n":
+        while not (run_dir / runfolder.LOCK).is_file() or (run_dir / runfolder.LOCK).read_text() != f"{other.pid}\n":
             assert other.is_alive()
             time.sleep(0.01)
 
@@ -158,7 +161,7 @@ def test_a_run_another_process_trains_is_waited_for_and_its_record_read(tmp_path
         run = experiments.run_one(asdict(cfg), str(records), 4)  # waits for the other to finish, then reads its record
     finally:
         other.join(120)
-    assert other.exitcode == 0 and run.cfg == replace(cfg, vector="sync") and run.eval["episodes"] == 4
+    assert other.exitcode == 0 and run.cfg == replace(cfg, vector="sync", out="runs") and run.eval["episodes"] == 4
 
 
 def test_a_grid_sends_each_run_to_one_worker_only(tmp_path, monkeypatch):
@@ -169,3 +172,22 @@ def test_a_grid_sends_each_run_to_one_worker_only(tmp_path, monkeypatch):
     cfgs = [experiments.grid_config({**BASE, "out": str(tmp_path)}, "ball-run", 0, N=N) for N in (0, 3, 0)]
     assert experiments.run_all(cfgs, workers=1, ray_address=None, records=tmp_path / "records") == [0, 3, 0]
     assert [job["N"] for job in jobs] == [0, 3]
+
+
+def strings(value):
+    """Every string in a JSON value, however deep."""
+    if isinstance(value, dict):
+        value = list(value.values())
+    if isinstance(value, list):
+        return [s for v in value for s in strings(v)]
+    return [value] if isinstance(value, str) else []
+
+
+def test_committed_records_hold_no_absolute_path_and_still_load():
+    """A record travels to other machines: its config names no folder of the machine that made it."""
+    paths = sorted((Path(__file__).parent.parent / "results").glob("**/*.json"))
+    assert paths
+    for path in paths:
+        rec = json.loads(path.read_text())
+        assert [s for s in strings(rec["config"]) if s.startswith("/")] == [], path
+        assert experiments.read_record(path) is not None

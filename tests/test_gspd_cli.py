@@ -1,5 +1,6 @@
 """gspd.py end to end on tiny budgets: the CLI, its errors, its files, resume, eval, divergence and the dual variable."""
 import csv
+import dataclasses
 import json
 import multiprocessing
 import os
@@ -14,9 +15,11 @@ import pytest
 import torch
 from click.testing import CliRunner
 
+import divergence
 import envs
 import experiments
 import gspd
+import runfolder
 
 TINY = ["--horizon", "20", "--episodes", "8", "--num-envs", "2", "--window", "4", "--no-live"]
 TD3_TINY = ["--algo", "td3", "--agent-opt", "warmup_steps=60"]
@@ -40,11 +43,12 @@ def test_cli_trains_writes_its_files_and_evaluates(tmp_path, algo):
     name = f"ball-run-N5-{'td3' if algo == TD3_TINY else 'ppo'}-s0"
     run_dir = tmp_path / name
     assert {p.name for p in run_dir.iterdir()} == {"config.json", "progress.csv", "updates.csv", "checkpoint.pt", "summary.json",
-                                                   gspd.LOCK}
+                                                   runfolder.LOCK}
     rows = progress(run_dir)
     assert [int(r["episode"]) for r in rows] == list(range(1, 9))
     assert int(rows[-1]["steps"]) == 8 * 20
-    assert json.loads((run_dir / "summary.json").read_text())["episodes"] == 8
+    summary = json.loads((run_dir / "summary.json").read_text())
+    assert summary["episodes"] == 8 and summary["machines"] == [runfolder.machine()] and res.stderr == ""
     assert "return" in res.output and "safety" in res.output
     # eval: deterministic policy on fresh starts, with the exact lower bound
     res = CliRunner().invoke(gspd.cli, ["eval", str(run_dir), "--episodes", "4"])
@@ -118,6 +122,11 @@ def test_bad_input_exits_2_names_the_flag_and_range_and_writes_nothing(tmp_path,
     assert res.exit_code == 2, res.output
     assert expected in " ".join(res.output.split())  # as one line, however the terminal wraps it
     assert not (tmp_path / "out").exists()
+
+
+def test_every_option_s_help_is_one_short_line():
+    """--help teaches in a line per option; the reasoning behind one lives in docs/."""
+    assert {f.name: len(f.metadata["help"]) for f in dataclasses.fields(gspd.Config) if len(f.metadata["help"]) > 110} == {}
 
 
 @pytest.mark.parametrize("field, value", [("env", "ball-fly"), ("algo", "sac"), ("dual", "adam"), ("vector", "threads"),
@@ -196,6 +205,30 @@ def test_sigint_then_resume_equals_an_uninterrupted_run(tmp_path, monkeypatch, a
     assert (run_dir / "updates.csv").read_text() == (tmp_path / "straight" / run_dir.name / "updates.csv").read_text()
 
 
+def test_a_resume_on_another_machine_says_so_and_the_summary_names_both(tmp_path, monkeypatch):
+    report = gspd.Reporter.__call__
+
+    def interrupt(self, rows):
+        report(self, rows)
+        if len(rows) == 4:
+            os.kill(os.getpid(), signal.SIGINT)
+    monkeypatch.setattr(gspd.Reporter, "__call__", interrupt)
+    res = run([*TINY, *QUICK_PPO], tmp_path)
+    assert res.exit_code == 0 and "Resume with" in res.output and res.stderr == "", res.output
+    (run_dir,) = tmp_path.iterdir()
+    here = runfolder.machine()
+    assert torch.load(run_dir / "checkpoint.pt", weights_only=False)["machines"] == [here]
+    monkeypatch.undo()
+    other = {"cpu": "Another CPU", "torch_cpu_capability": "DEFAULT"}
+    monkeypatch.setattr(runfolder, "machine", lambda: other)
+    res = CliRunner().invoke(gspd.cli, ["--resume", str(run_dir)])
+    assert res.exit_code == 0, res.output
+    was = f"{here['cpu']} ({here['torch_cpu_capability']})"
+    assert res.stderr == (f"this run was trained on {was}; resuming on Another CPU (DEFAULT): its rows from here on are "
+                          f"this machine's and may differ from what {was} would have made\n")
+    assert json.loads((run_dir / "summary.json").read_text())["machines"] == [here, other]
+
+
 @pytest.mark.skipif(torch.backends.cpu.get_cpu_capability() != "AVX512",
                     reason="the rows were recorded on an AVX512 CPU; torch's kernels round differently on others")
 def test_rows_with_the_dual_on_S_are_those_of_commit_50be43a_bit_for_bit(tmp_path):
@@ -238,18 +271,18 @@ def test_divergence_guard_watches_actions_losses_once_finite_and_parameters():
         def __init__(self):
             self.critic, self.rng = torch.nn.Linear(2, 1), np.random.default_rng(0)
     agent = Agent()
-    guard = gspd.DivergenceGuard(agent)
+    guard = divergence.DivergenceGuard(agent)
     guard.check_action(np.zeros((2, 2)), t=1)
-    with pytest.raises(gspd.Diverged, match=r"step 4 the action of env 1 is \[ 0. nan\] \(after update 0\)"):
+    with pytest.raises(divergence.Diverged, match=r"step 4 the action of env 1 is \[ 0. nan\] \(after update 0\)"):
         guard.check_action(np.array([[0.0, 0.0], [0.0, np.nan]]), t=4)
     guard.check_update({"actor_loss": np.nan, "critic_loss": 1.0, "explained_var": np.nan})  # not computed yet / by design
     guard.check_update({"actor_loss": 0.5, "critic_loss": 1.0, "explained_var": np.nan})
-    with pytest.raises(gspd.Diverged, match="update 3 returned actor_loss = nan"):
+    with pytest.raises(divergence.Diverged, match="update 3 returned actor_loss = nan"):
         guard.check_update({"actor_loss": np.nan, "critic_loss": 1.0, "explained_var": 0.5})
     guard.check_parameters()
     with torch.no_grad():
         agent.critic.weight[0, 0] = np.inf
-    with pytest.raises(gspd.Diverged, match="after update 3 the parameters of critic are not all finite"):
+    with pytest.raises(divergence.Diverged, match="after update 3 the parameters of critic are not all finite"):
         guard.check_parameters()
 
 
@@ -278,7 +311,7 @@ def test_divergence_keeps_the_last_good_checkpoint_and_resume_replays_it(tmp_pat
         agent.update = update_and_report
         return agent
     monkeypatch.setattr(gspd, "make_agent", agent_whose_third_update_diverges)
-    monkeypatch.setattr(gspd, "CHECKPOINT_EVERY", 4)
+    monkeypatch.setattr(runfolder, "CHECKPOINT_EVERY", 4)
     res = run([*TINY, *QUICK_PPO], tmp_path)
     (run_dir,) = tmp_path.iterdir()
     expected = "Training diverged in episodes 5-6: update 3 returned test_loss = nan."
@@ -333,7 +366,7 @@ def test_an_env_failing_in_a_worker_ends_the_run_with_one_message_and_exit_code_
         agent.act = lambda obs, deterministic=False: np.array([[0, 0], [np.nan, 0]], np.float32)[:len(obs)]
         return agent
     monkeypatch.setattr(gspd, "make_agent", agent_acting_nan)
-    monkeypatch.setattr(gspd.DivergenceGuard, "check_action", lambda *args: None)
+    monkeypatch.setattr(divergence.DivergenceGuard, "check_action", lambda *args: None)
     res = run([*TINY, "--vector", "async"], tmp_path)
     assert res.exit_code == 1 and "Traceback" not in res.output, res.output
     message = " ".join(res.output.partition("Error: ")[2].split())  # as one line, however the terminal wraps it
@@ -367,7 +400,7 @@ def test_hints_name_the_interpreter_and_the_gspd_py_that_ran(tmp_path, monkeypat
 
 def hold_run_folder(run_dir, held):
     """A process training into a run folder, as far as its lock goes: it holds the folder until it is killed."""
-    with gspd.hold(run_dir):
+    with runfolder.hold(run_dir):
         held.set()
         time.sleep(600)
 
@@ -384,7 +417,7 @@ def test_a_run_folder_trains_in_one_process_at_a_time_and_a_killed_holder_leaves
             holders[run_dir].start()
             assert held.wait(60)
         before = {d: {p.name: p.read_bytes() for p in d.iterdir()} for d in (done, fresh)}
-        assert before[fresh] == {gspd.LOCK: f"{holders[fresh].pid}\n".encode()}
+        assert before[fresh] == {runfolder.LOCK: f"{holders[fresh].pid}\n".encode()}
         for args, run_dir in ((["--resume", str(done)], done), ([*TINY, "--episodes", "2", "--out", str(tmp_path / "done")], done),
                               ([*TINY, "--episodes", "2", "--out", str(tmp_path / "fresh")], fresh)):
             res = CliRunner().invoke(gspd.cli, args)
