@@ -379,14 +379,15 @@ def group_runs(runs: list[Run]) -> list[tuple[str, list[Run]]]:
     else tells it apart from the others, and its seed count; in order of first appearance."""
     groups: dict[tuple, list] = {}
     for run in runs:
-        key = tuple(sorted((k, str(v)) for k, v in asdict(run.cfg).items() if k not in ("seed", "out", "live", "vector")))
+        key = tuple(sorted((k, str(v)) for k, v in asdict(run.cfg).items() if k not in ("seed", "out", "live", "vector", "agent_opt")))
+        key += (("agent", str(asdict(run.cfg.agent_config()))),)  # an option spelled out or left at its default: one run
         groups.setdefault(key, []).append(run)
     varying = {k for k, *_ in set().union(*groups) if len({dict(key)[k] for key in groups}) > 1}
     labelled = []
     for members in groups.values():
         cfg, seeds = members[0].cfg, len({r.cfg.seed for r in members})
         label = ", ".join([cfg.env] * ("env" in varying) + [setting_name(cfg)]
-                          + [f"{k}={getattr(cfg, k)}" for k in sorted(varying - {"env", "N", "unconstrained", "dual_on"})
+                          + [f"{k}={getattr(cfg, k)}" for k in sorted(varying - {"env", "N", "unconstrained", "dual_on", "agent", "algo"})
                              if getattr(cfg, k) is not None]  # a budget is the count dual's only
                           + [f"{seeds} seed{'s' * (seeds > 1)}"])
         labelled.append((label, members))
@@ -429,21 +430,31 @@ def plot_runs(runs: list[Run], path: Path) -> list[str]:
 
 def seeds_table(runs: list[Run]) -> str:
     """Every seed of every setting, then the mean ± std across seeds: Table 1's statistic (mean of the
-    last 100 running averages) of return and safety, and, where `eval` has run, the evaluated policy's
-    safe rate and its 95 % lower bound (on a Reach task, and goals per episode). The last column counts the seeds whose bound reaches 1 − δ."""
-    lines = ["| setting | return per seed | return | safety per seed | safety | eval: safe rate (95 % lower bound) per seed | bound ≥ 1 − δ |",
-             "|---|---|---|---|---|---|---|"]
+    last 100 running averages) of return and safety; per seed, the mean cost of the last 100 episodes and the
+    final λ; and, where `eval` has run, each evaluation's safe rate with its 95 % lower bound (on a Reach task,
+    and goals per episode): deterministic, then stochastic. The last column counts the seeds whose bound reaches
+    1 − δ, deterministic / stochastic."""
+    lines = ["| setting | return per seed | return | safety per seed | safety | cost of the last 100 episodes | final λ "
+             "| eval, deterministic: safe rate (95 % lower bound) | eval, stochastic | bound ≥ 1 − δ |",
+             "|---|---|---|---|---|---|---|---|---|---|"]
     for label, members in group_runs(runs):
         summaries = [r.summary for r in members]
         evals = [r.eval for r in members if r.eval]
         per_seed = {key: " / ".join(f"{s[key]:.{digits}f}" for s in summaries)
                     for key, digits in (("return_mean", 1), ("safety_mean", 2))}
-        ev = " / ".join(f"{e['safe_rate']:.3f} ({e['safe_rate_lower95']:.3f})" for e in evals) or "–"
-        if evals and all("goals_per_episode" in e for e in evals):  # a Reach task
-            ev += "; goals per episode " + " / ".join(f"{e['goals_per_episode']:.2f}" for e in evals)
-        passed = f"{sum(e['safe_rate_lower95'] >= e['target'] for e in evals)} of {len(evals)}" if evals else "–"
+        last = {key: " / ".join(f"{r.curves[key][-1]:.{digits}f}" for r in members) for key, digits in (("avg_cost", 2), ("lam", 1))}
+        shown = []
+        for ev in (evals, [e["stochastic"] for e in evals if "stochastic" in e]):
+            text = " / ".join(f"{e['safe_rate']:.3f} ({e['safe_rate_lower95']:.3f})" for e in ev) or "–"
+            if ev and all("goals_per_episode" in e for e in ev):  # a Reach task
+                text += "; goals per episode " + " / ".join(f"{e['goals_per_episode']:.2f}" for e in ev)
+            shown.append(text)
+        passed = (" / ".join(f"{sum(e['safe_rate_lower95'] >= e['target'] for e in ev)}" for ev in
+                             (evals, [e["stochastic"] for e in evals if "stochastic" in e]) if ev) + f" of {len(evals)}"
+                  if evals else "–")
         lines.append(f"| {label} | {per_seed['return_mean']} | {mean_std([s['return_mean'] for s in summaries])} | "
-                     f"{per_seed['safety_mean']} | {mean_std([s['safety_mean'] for s in summaries])} | {ev} | {passed} |")
+                     f"{per_seed['safety_mean']} | {mean_std([s['safety_mean'] for s in summaries])} | "
+                     f"{last['avg_cost']} | {last['lam']} | {shown[0]} | {shown[1]} | {passed} |")
     return "\n".join(lines) + "\n"
 
 

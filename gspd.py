@@ -717,25 +717,28 @@ PLOT_FORMATS = (".png", ".svg", ".pdf")
 
 
 @cli.command("plot")
-@click.argument("run_dirs", nargs=-1, required=True, type=click.Path(file_okay=False, path_type=Path))
+@click.argument("runs", nargs=-1, required=True, type=click.Path(path_type=Path))
 @click.option("-o", "--output", type=click.Path(dir_okay=False, path_type=Path), default=Path("curves.png"),
               show_default=True, help=f"Figure file; the extension picks the format: {', '.join(PLOT_FORMATS)}.")
-def plot_cmd(run_dirs, output):
-    """Running-average return and safety, and λ, against episodes for any run folders, with the 1 - delta line.
+def plot_cmd(runs, output):
+    """Running-average return and safety, and λ, against episodes for any run folders or grid records (*.json),
+    with the 1 - delta line.
 
     Runs that differ only in seed are drawn as one line (their mean) with a band (their min to max),
     e.g. python gspd.py plot runs/ball-run-N0-ppo-s* runs/ball-run-N5-ppo-s* -o n0-n5.png. It also prints
     each setting's return and safety per seed and across seeds, with the eval results where eval ran.
     """
     import experiments
-    for run_dir in run_dirs:
-        if not (run_dir / "config.json").is_file() or not (run_dir / "progress.csv").is_file():
-            raise click.BadParameter(f"{run_dir} is not a gspd run folder (no config.json and progress.csv)", param_hint="RUN_DIRS")
+    for run in runs:
+        is_folder = (run / "config.json").is_file() and (run / "progress.csv").is_file()
+        if not is_folder and not (run.suffix == ".json" and experiments.read_record(run) is not None):
+            raise click.BadParameter(f"{run} is neither a gspd run folder (config.json and progress.csv) nor a "
+                                     "record (results/records/*.json)", param_hint="RUNS")
     check_output(output, PLOT_FORMATS, "-o")
-    runs = [experiments.from_folder(d) for d in dict.fromkeys(run_dirs)]
-    labels = experiments.plot_runs(runs, output)
+    loaded = [experiments.read_record(r) if r.suffix == ".json" else experiments.from_folder(r) for r in dict.fromkeys(runs)]
+    labels = experiments.plot_runs(loaded, output)
     click.echo(f"{output}: {'; '.join(labels)}\n")
-    click.echo(experiments.seeds_table(runs))
+    click.echo(experiments.seeds_table(loaded))
 
 
 def comma_list(kind, valid=None):

@@ -93,6 +93,21 @@ def test_plot_draws_seeds_as_one_setting_in_every_format(runs, tmp_path):
     assert "GSRL-5, 2 seeds; Unconstrained, 1 seed" in res.output
 
 
+def test_plot_reads_grid_records_as_it_reads_run_folders(runs, tmp_path):
+    import experiments
+    dirs = [runs / "ball-run-N5-ppo-s0", runs / "ball-run-N5-ppo-s1"]
+    for d in dirs:
+        assert cli("eval", d, "--episodes", "2").exit_code == 0
+        experiments.write_record(tmp_path / f"{d.name}.json", d, json.loads((d / "summary.json").read_text()),
+                                 json.loads((d / "eval.json").read_text()))
+    from_folders = cli("plot", *dirs, "-o", tmp_path / "a.png")
+    from_records = cli("plot", *sorted(tmp_path.glob("*.json")), "-o", tmp_path / "b.png")
+    assert from_records.exit_code == 0, from_records.output
+    table = lambda res: res.output.split("\n", 1)[1]  # after the line naming the figure
+    assert table(from_records) == table(from_folders) and "GSRL-5, 2 seeds" in table(from_records)
+    assert "eval, stochastic" in table(from_records) and "(0." in table(from_records)
+
+
 def test_plot_labels_name_what_tells_settings_apart(runs, tmp_path):
     out = tmp_path / "runs"
     assert cli(*TINY, "--lam-lr", "0.5", "--out", out).exit_code == 0
@@ -104,7 +119,7 @@ def test_plot_labels_name_what_tells_settings_apart(runs, tmp_path):
 @pytest.mark.parametrize("args, expected", [
     (["{runs}/ball-run-N5-ppo-s0", "-o", "{tmp}/c.jpg"], ".png or .svg or .pdf"),
     (["{runs}/ball-run-N5-ppo-s0", "-o", "{tmp}/missing/c.png"], "cannot write"),
-    (["{tmp}", "-o", "{tmp}/c.png"], "not a gspd run folder"),
+    (["{tmp}", "-o", "{tmp}/c.png"], "neither a gspd run folder"),
     ([], "Missing argument"),
 ])
 def test_plot_bad_input_exits_2_and_writes_nothing(runs, tmp_path, args, expected):
