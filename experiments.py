@@ -240,7 +240,7 @@ def table(envs: list[str], seeds: list[int], N: int, base: dict, workers: int, r
     and the paper's claims counted over the task-seeds) and one curve PNG per task, from the records."""
     base_cfg = gspd.Config(**base)
     names = settings(N, base_cfg.horizon)
-    grid = [(env, name, grid_config(asdict(base_cfg), env, seed, **over))
+    grid = [(env, name, grid_config(base, env, seed, **over))
             for env in envs for name, over in names.items() for seed in seeds]
     runs = run_all([cfg for *_, cfg in grid], workers, ray_address, results / "records", train, eval_episodes)
     cell = {(env, name): [r for (e, n, _), r in zip(grid, runs) if e == env and n == name] for env in envs for name in names}
@@ -464,7 +464,7 @@ def sweep(Ns: list[int], seeds: list[int], base: dict, workers: int, ray_address
     import numpy as np
     base_cfg = gspd.Config(**base)
     keys = [(N, seed) for N in Ns for seed in seeds]
-    runs = run_all([grid_config(asdict(base_cfg), base_cfg.env, seed, N=N) for N, seed in keys], workers,
+    runs = run_all([grid_config(base, base_cfg.env, seed, N=N) for N, seed in keys], workers,
                    ray_address, results / "records", train, eval_episodes)
     stats = {}  # N -> per seed: return, safety, and over the run's updates: the median relative and absolute
     for (N, _), run in zip(keys, runs):  # variance, and the share of batches whose g was not all zero

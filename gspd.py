@@ -56,7 +56,10 @@ ALGOS = ("ppo", "td3")
 DUALS = ("sgd", "pid", "bounded")
 DUAL_ON = ("episode", "count")
 VECTORS = ("sync", "async", "auto")
-LAM_LR = {"sgd": 0.2, "pid": 0.2, "bounded": 0.04}  # eta_lam by --dual (docs/learner.md)
+# eta_lam by --dual and --dual-on (docs/learner.md): the bounded dual's step is in standard errors of the error, not
+# the error itself; on the count (the CMDP) its lam settles some 40 times higher, so its step is 25 times larger.
+LAM_LR = {("sgd", "episode"): 0.2, ("sgd", "count"): 0.2, ("pid", "episode"): 0.2, ("pid", "count"): 0.2,
+          ("bounded", "episode"): 0.04, ("bounded", "count"): 1.0}
 T_CLIP = 2.0  # the bounded dual's integral steps by at most this many standard errors times eta_lam
 ASYNC_WINS = ("car-run", "car-circle")  # where --vector async beat sync in training, every bench run (docs/speed.md)
 # the options that only steer the dual, refused with --unconstrained (--delta stays: it is eval's target too)
@@ -86,11 +89,11 @@ class Config:
     unconstrained: bool = field(default=False, metadata={"help": "Keep lam at 0 and make no dual steps: plain RL, the paper's upper bound on return."})
     delta: float = field(default=0.05, metadata={"help": "Allowed failure probability: the target is P(episode safe) >= 1 - delta (the paper: 0.05)."})
     lam0: float = field(default=0.0, metadata={"help": "Initial dual variable lam^0 (the paper: 0)."})
-    lam_lr: float | None = field(default=None, metadata={"help": "Dual step size eta_lam, not given in the paper, for lam in reward units [default: 0.2; bounded: 0.04]."})
+    lam_lr: float | None = field(default=None, metadata={"help": "Dual step eta_lam (not in the paper), lam in reward units [default: 0.04, 1 on the count; sgd, pid: 0.2]."})
     lam_max: float | None = field(default=None, metadata={"help": "Optional cap on lam, so a run that cannot be made safe does not blow up [default: no cap]."})
     dual_on: str = field(default="episode", metadata={"help": "What the dual steps on: episode, its safety S (Algorithm 1); count, its window violations vs --budget."})
     budget: float | None = field(default=None, metadata={"help": "--dual-on count: allowed expected window violations per episode [default: delta, Theorem 2's threshold]."})
-    dual: str = field(default="pid", metadata={"help": "Dual: sgd, the paper's step (Alg. 1, line 10); pid, a PID around it; bounded, a PID stepped by a t-statistic."})
+    dual: str = field(default="bounded", metadata={"help": "Dual: sgd, the paper's step (Alg. 1, line 10); pid, a PID around it; bounded, a PID stepped by a t-statistic."})
     dual_window: int = field(default=100, metadata={"help": "bounded dual: the episodes whose errors set the integral's step."})
     pid_kp: float = field(default=10.0, metadata={"help": "PID dual: gain on the error (1 - delta) - S_avg."})
     pid_kd: float = field(default=0.0, metadata={"help": "PID dual: gain on the error's rise since the last episode."})
@@ -113,13 +116,13 @@ class Config:
         need(0 <= self.N < self.horizon, f"--N must be in 0..{self.horizon - 1} (--horizon - 1, or the letter T); got {self.N}")
         need(0 < self.delta < 1, f"--delta must be in the open interval (0, 1); got {self.delta}")
         need(0 <= self.pid_avg < 1, f"--pid-avg must be in [0, 1); got {self.pid_avg}")
-        if self.lam_lr is None:  # resolved once, so config.json records what ran
-            object.__setattr__(self, "lam_lr", LAM_LR[self.dual])
         need(self.dual_window >= 2, f"--dual-window must be >= 2 (a t-statistic needs two errors); got {self.dual_window}")
-        for name in ("lam0", "lam_lr", "pid_kp", "pid_kd"):
-            need(getattr(self, name) >= 0, f"{flag(name)} must be >= 0; got {getattr(self, name)}")
         need(self.lam_max is None or self.lam_max >= self.lam0, f"--lam-max must be >= --lam0 ({self.lam0}); got {self.lam_max}")
         need(self.dual_on in DUAL_ON, f"--dual-on must be one of {', '.join(DUAL_ON)}; got {self.dual_on!r}")
+        if self.lam_lr is None:  # resolved once, so config.json records what ran
+            object.__setattr__(self, "lam_lr", LAM_LR[self.dual, self.dual_on])
+        for name in ("lam0", "lam_lr", "pid_kp", "pid_kd"):
+            need(getattr(self, name) >= 0, f"{flag(name)} must be >= 0; got {getattr(self, name)}")
         need(self.budget is None or self.dual_on == "count", "--budget is the threshold of --dual-on count; the "
              "episode dual's target is 1 - delta (--delta)")
         need(self.budget is None or 0 <= self.budget < self.horizon - self.N,

@@ -235,7 +235,7 @@ def test_rows_with_the_dual_on_S_are_those_of_commit_50be43a_bit_for_bit(tmp_pat
     """A short run with unsafe episodes and a moving PID lam: its rows equal those that the code before the count
     dual wrote, recorded in tests/data (progress.csv without its timing column, and updates.csv)."""
     args = ["--env", "ball-run", "--N", "2", "--horizon", "200", "--episodes", "6", "--num-envs", "2", "--window", "4",
-            "--no-live", "--lam0", "1", "--agent-opt", "update_epochs=2"]
+            "--no-live", "--lam0", "1", "--agent-opt", "update_epochs=2", "--dual", "pid"]
     assert run(args, tmp_path).exit_code == 0
     data = os.path.join(os.path.dirname(__file__), "data")
     with open(os.path.join(data, "rows-50be43a-progress.csv"), newline="") as f:

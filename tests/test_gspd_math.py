@@ -101,7 +101,7 @@ def test_pid_dual_without_p_and_d_is_exactly_the_papers_step():
 def test_pid_dual_on_S_is_the_one_of_commit_50be43a_bit_for_bit():
     """The PID dual's lam over 40 episodes, as the code before the count dual computed it (pure float arithmetic)."""
     S_seq = [0, 0, 1, 0] + [1] * 30 + [0, 1, 1, 0, 1, 1]
-    dual = Dual(Config(lam0=0.5, pid_kd=2.0))
+    dual = Dual(Config(lam0=0.5, pid_kd=2.0, dual="pid"))
     integral, s_avg, expected = 0.5, 0.95, []
     for S in S_seq:
         integral = max(0.0, integral - 0.2 * (S - (1.0 - 0.05)))
