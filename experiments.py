@@ -212,10 +212,10 @@ def run_all(cfgs: list[gspd.Config], workers: int, ray_address: str | None, reco
 # ---------------------------------------------------------------------------------------------- statistics
 
 def mean_std(values: list[float], digits: int = 2) -> str:
-    """Mean ± std across seeds; with one seed there is no spread to show."""
+    """Mean ± sample std (n − 1) across seeds; with one seed there is no spread to show."""
     if len(values) == 1:
         return f"{values[0]:.{digits}f}"
-    return f"{statistics.fmean(values):.{digits}f} ± {statistics.pstdev(values):.{digits}f}"
+    return f"{statistics.fmean(values):.{digits}f} ± {statistics.stdev(values):.{digits}f}"
 
 
 def pooled_safety(evals: list[dict]) -> tuple[int, int, float]:
@@ -245,7 +245,7 @@ def table(envs: list[str], seeds: list[int], N: int, base: dict, workers: int, r
     runs = run_all([cfg for *_, cfg in grid], workers, ray_address, results / "records", train, eval_episodes)
     cell = {(env, name): [r for (e, n, _), r in zip(grid, runs) if e == env and n == name] for env in envs for name in names}
     lines = [f"Table 1 over seeds {', '.join(map(str, seeds))}. Return and safety: the paper's statistic, the mean of the",
-             f"last 100 running averages over {base_cfg.window} training episodes; per seed, then mean ± std across seeds. Eval: the",
+             f"last 100 running averages over {base_cfg.window} training episodes; per seed, then mean ± sample std (n − 1) across seeds. Eval: the",
              f"policy run deterministically for {eval_episodes} episodes per seed from new start states, pooled: safe",
              "episodes k / n with the Clopper-Pearson 95 % lower bound on P(episode safe). Marks: c, the seed collapsed",
              "(return under half the cell's best seed); s, over-safe (training safety ≥ 0.99).", "",
@@ -289,6 +289,59 @@ def claims(cell: dict, envs: list[str], seeds: list[int], gsrl: str) -> str:
     return "\n".join(lines)
 
 
+# The paper's Table 1, return at training safety, for the README's table beside each task's row.
+PAPER = {"ball-run": ("1335.50 at 0.00", "373.84 at 0.60 (its CSRL)", "", "3.14 at 0.61", "379.93 at 0.87"),
+         "ball-circle": ("204.02 at 0.17", "103.30 at 0.63", "", "18.05 at 0.81", "142.89 at 0.84"),
+         "ball-reach": ("6.33 at 0.32", "0.93 at 0.66", "", "−0.66 at 0.76", "1.48 at 0.80"),
+         "car-run": ("515.72 at 0.00", "240.69 at 0.56", "", "71.16 at 0.87", "230.29 at 0.88"),
+         "car-circle": ("86.05 at 0.55", "54.94 at 0.75", "", "26.88 at 0.96", "63.69 at 0.82"),
+         "car-reach": ("4.46 at 0.71", "1.18 at 0.89", "", "0.01 at 0.97", "1.69 at 0.88")}
+
+
+def readme_table1(runs: list[Run], N: int = 5) -> str:
+    """The README's Table 1 block, generated from the records so that no number or count in it can drift from them:
+    per task and setting the mean ± sample std over seeds of the paper's statistic, return at training safety, with
+    the seeds' marks (`seed_marks`) in words, the paper's pair below; then the paper's claims counted over the
+    task-seeds, per task."""
+    runs = [r for r in runs if r.cfg.delta == gspd.Config.delta and r.cfg.budget in (None, r.cfg.delta)]  # not a frontier's
+    names = list(settings(N, runs[0].cfg.horizon))
+    envs_in = [e for e in envs.ENV_NAMES if any(r.cfg.env == e for r in runs)]
+    cell = {(e, n): sorted((r for r in runs if r.cfg.env == e and setting_name(r.cfg) == n), key=lambda r: r.cfg.seed)
+            for e in envs_in for n in names}
+    seeds = sorted({r.cfg.seed for r in runs})
+
+    def shown(members):
+        marks = {m: [r.cfg.seed for r in members if m in seed_marks(r, members)] for m in "cs"}
+        words = [f"{what}: seed{'s' * (len(marks[m]) > 1)} {', '.join(map(str, marks[m]))}"
+                 for m, what in (("s", "over-safe"), ("c", "low")) if marks[m]]
+        return (f"{mean_std([r.summary['return_mean'] for r in members])} at "
+                f"{statistics.fmean(r.summary['safety_mean'] for r in members):.2f}" + (f" ({'; '.join(words)})" if words else ""))
+    lines = [f"| task | {' | '.join(names)} |", "|---|" + "---|" * len(names)]
+    for e in envs_in:
+        task = e + " (TD3)" * (cell[e, names[0]][0].cfg.algo == "td3")
+        lines += [f"| {task} | " + " | ".join(shown(cell[e, n]) for n in names) + " |",
+                  "| paper | " + " | ".join(PAPER[e]) + " |"]
+
+    def count(claim, a, b):
+        per_task = [sum(claim(x, y) for x, y in zip(cell[e, a], cell[e, b])) for e in envs_in]
+        return f"{sum(per_task)} of {len(envs_in) * len(seeds)} (per task {' / '.join(map(str, per_task))})"
+    safety, ret = (lambda r: r.summary["safety_mean"]), (lambda r: r.summary["return_mean"])
+    det = lambda r: r.eval["safe_rate"]
+    gsrl = names[-1]
+    lines += ["", f"**The paper's claims over the {len(envs_in) * len(seeds)} task-seeds** (per task in the table's "
+              f"order, {', '.join(envs_in)}; the training statistic unless it says eval):"]
+    for csrl in names[1:3]:
+        lines += [f"- {gsrl} is safer than {csrl} on {count(lambda g, c: safety(g) > safety(c), gsrl, csrl)}; both "
+                  f"safer and higher in return on {count(lambda g, c: safety(g) > safety(c) and ret(g) > ret(c), gsrl, csrl)}; "
+                  f"in the deterministic eval safer on {count(lambda g, c: det(g) > det(c), gsrl, csrl)} and equal on "
+                  f"{count(lambda g, c: det(g) == det(c), gsrl, csrl)}."]
+    lines += [f"- {gsrl} is higher in return than PSRL on {count(lambda g, p: ret(g) > ret(p), gsrl, 'PSRL')}.",
+              f"- Unconstrained RL is the highest in return on "
+              f"{sum(all(ret(u) > ret(next(r for r in cell[e, n] if r.cfg.seed == u.cfg.seed)) for n in names[1:]) for e in envs_in for u in cell[e, names[0]])}"
+              f" of {len(envs_in) * len(seeds)}."]
+    return "\n".join(lines) + "\n"
+
+
 # ---------------------------------------------------------------------------------------------- the frontier
 
 def frontier_settings(N: int, deltas: list[float], budgets: list[float]) -> list[tuple[str, float, dict]]:
@@ -313,7 +366,7 @@ def frontier(env: str, seeds: list[int], N: int, deltas: list[float], budgets: l
         by.setdefault(method, {}).setdefault(x, []).append(run)
     lines = [f"Return-safety frontier on {env}, seeds {', '.join(map(str, seeds))}: each run's policy evaluated for",
              f"{eval_episodes} episodes; safe rate per seed (its Clopper-Pearson 95 % lower bound), and pooled over the seeds.",
-             "Training: the paper's statistic, mean ± std across seeds.", "",
+             "Training: the paper's statistic, mean ± sample std (n − 1) across seeds.", "",
              "| method | δ or budget d | eval: return per seed | eval: safe rate per seed (95 % lower bound) "
              "| eval: return | eval: safe k / n (95 % lower bound) | training: return | training: safety |",
              "|---|---|---|---|---|---|---|---|"]
@@ -429,12 +482,12 @@ def plot_runs(runs: list[Run], path: Path) -> list[str]:
 
 
 def seeds_table(runs: list[Run]) -> str:
-    """Every seed of every setting, then the mean ± std across seeds: Table 1's statistic (mean of the
+    """Every seed of every setting, then the mean ± sample std (n − 1) across seeds: Table 1's statistic (mean of the
     last 100 running averages) of return and safety; per seed, the mean cost of the last 100 episodes and the
     final λ; and, where `eval` has run, each evaluation's safe rate with its 95 % lower bound (on a Reach task,
     and goals per episode): deterministic, then stochastic. The last column counts the seeds whose bound reaches
     1 − δ, deterministic / stochastic."""
-    lines = ["| setting | return per seed | return | safety per seed | safety | cost of the last 100 episodes | final λ "
+    lines = ["| setting | return per seed | return, mean ± sample std | safety per seed | safety, mean ± sample std | cost of the last 100 episodes | final λ "
              "| eval, deterministic: safe rate (95 % lower bound) | eval, stochastic | bound ≥ 1 − δ |",
              "|---|---|---|---|---|---|---|---|---|---|"]
     for label, members in group_runs(runs):
@@ -473,7 +526,7 @@ def sweep(Ns: list[int], seeds: list[int], base: dict, workers: int, ray_address
                                         np.nan if u["rel_var"] is None else u["rel_var"],
                                         np.nan if u["var"] is None else u["var"], u["with_signal"]))
     label = {N: "T" if N == base_cfg.horizon - 1 else str(N) for N in Ns}
-    lines = [f"N sweep on {base_cfg.env}, GSRL-N, {len(seeds)} seed(s); mean ± std across seeds. Gradient variance:",
+    lines = [f"N sweep on {base_cfg.env}, GSRL-N, {len(seeds)} seed(s); mean ± sample std (n − 1) across seeds. Gradient variance:",
              "median over the run's PPO updates of the per-episode REINFORCE estimate of ∇V_g at the behaviour policy,",
              "over the batches where some g_t was 1 (elsewhere the estimate is exactly 0: no signal at all).", "",
              "| N | Return | Safety | relative variance tr Cov / ‖mean‖² | variance tr Cov | batches with signal |",
@@ -489,7 +542,7 @@ def sweep(Ns: list[int], seeds: list[int], base: dict, workers: int, ray_address
     titles = ("final return", "final safety", "∇V_g estimate: relative variance", "batches with any g_t = 1")
     for k, (ax, title) in zip((0, 1, 2, 4), zip(axes, titles)):  # stats columns plotted (3, the absolute variance, is not)
         means = [np.nanmean([row[k] for row in stats[N]]) for N in Ns]
-        stds = [np.nanstd([row[k] for row in stats[N]]) for N in Ns]
+        stds = [np.nanstd([row[k] for row in stats[N]], ddof=1) if len(stats[N]) > 1 else 0.0 for N in Ns]
         ax.errorbar(Ns, means, yerr=stds, marker="o", capsize=3)
         ax.set(title=f"{base_cfg.env}: {title}", xlabel="N", xscale="symlog")
         ax.set_xticks(Ns, [label[N] for N in Ns])
