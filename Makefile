@@ -51,8 +51,9 @@ sweep: install          ## the N sweep on ball-run, 3 seeds
 table: install          ## Table 1 + Figures 2-3: five settings on all six tasks, seeds 0-2 (90 runs)
 	$(PY) gspd.py table --seeds 0,1,2
 
-frontier: install       ## return against safety on ball-run as each constraint is tightened, seeds 0-2
+frontier: install       ## return against safety on ball-run and ball-circle as each constraint is tightened, seeds 0-2
 	$(PY) gspd.py frontier --env ball-run --seeds 0,1,2
+	$(PY) gspd.py frontier --env ball-circle --seeds 0,1,2
 
 # The README's GIFs: seed 0 of each setting, trained for the paper's 3000 episodes into runs/ unless there
 # already (an interrupted run resumes), then the first episode of a 200-episode eval, filmed. The runs are

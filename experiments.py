@@ -246,18 +246,21 @@ def table(envs: list[str], seeds: list[int], N: int, base: dict, workers: int, r
     cell = {(env, name): [r for (e, n, _), r in zip(grid, runs) if e == env and n == name] for env in envs for name in names}
     lines = [f"Table 1 over seeds {', '.join(map(str, seeds))}. Return and safety: the paper's statistic, the mean of the",
              f"last 100 running averages over {base_cfg.window} training episodes; per seed, then mean ± sample std (n − 1) across seeds. Eval: the",
-             f"policy run deterministically for {eval_episodes} episodes per seed from new start states, pooled: safe",
-             "episodes k / n with the Clopper-Pearson 95 % lower bound on P(episode safe). Marks: c, the seed collapsed",
-             "(return under half the cell's best seed); s, over-safe (training safety ≥ 0.99).", "",
-             "| task | setting | return per seed | return | safety per seed | safety | eval: safe k / n (95 % lower bound) "
-             "| eval: return | wall time / run |", "|---|---|---|---|---|---|---|---|---|"]
+             f"policy run for {eval_episodes} episodes per seed from new start states, by its mean action (det) and sampling",
+             "its actions as in training (sto), pooled: safe episodes k / n with the Clopper-Pearson 95 % lower bound on",
+             "P(episode safe). Marks: c, the seed collapsed (return under half the cell's best seed); s, over-safe",
+             "(training safety ≥ 0.99).", "",
+             "| task | setting | return per seed | return | safety per seed | safety | eval det: safe k / n (95 % lower bound) "
+             "| eval sto: safe k / n (95 % lower bound) | eval det: return | wall time / run |",
+             "|---|---|---|---|---|---|---|---|---|---|"]
     for (env, name), members in cell.items():
         returns = " / ".join(f"{r.summary['return_mean']:.1f}{seed_marks(r, members)}" for r in members)
         safeties = " / ".join(f"{r.summary['safety_mean']:.2f}" for r in members)
-        k, n, lower = pooled_safety([r.eval for r in members])
+        pooled = [pooled_safety(evals) for evals in ([r.eval for r in members], [r.eval["stochastic"] for r in members])]
         lines.append(f"| {env} | {name} | {returns} | {mean_std([r.summary['return_mean'] for r in members])} | "
                      f"{safeties} | {mean_std([r.summary['safety_mean'] for r in members])} | "
-                     f"{k} / {n} = {k / n:.3f} ({lower:.3f}) | {mean_std([r.eval['return_mean'] for r in members])} | "
+                     + " | ".join(f"{k} / {n} = {k / n:.3f} ({lower:.3f})" for k, n, lower in pooled)
+                     + f" | {mean_std([r.eval['return_mean'] for r in members])} | "
                      f"{statistics.fmean(r.summary['wall_time_s'] for r in members):.0f} s |")
     lines += ["", claims(cell, envs, seeds, f"GSRL-{N}")]
     text = "\n".join(lines) + "\n"
@@ -276,12 +279,17 @@ def claims(cell: dict, envs: list[str], seeds: list[int], gsrl: str) -> str:
         return f"{sum(claim(*p) for p in pairs)} of {len(pairs)}{ties}"
     safety, ret = (lambda r: r.summary["safety_mean"]), (lambda r: r.summary["return_mean"])
     lines = ["| claim (the paper's statistic unless it says eval; per task-seed) | holds on |", "|---|---|"]
+    det, sto = (lambda r: r.eval["safe_rate"]), (lambda r: r.eval["stochastic"]["safe_rate"])
     for csrl in ("CSRL (Alg. 1)", "CSRL (eq. 4)"):
-        lines += [f"| {gsrl} safer than {csrl} | {count(lambda g, c: safety(g) > safety(c), gsrl, csrl)} |",
-                  f"| {gsrl} safer than {csrl}, in eval | "
-                  f"{count(lambda g, c: g.eval['safe_rate'] > c.eval['safe_rate'], gsrl, csrl, tie=lambda g, c: g.eval['safe_rate'] == c.eval['safe_rate'])} |",
-                  f"| {gsrl} both safer and higher in return than {csrl} | "
+        lines += [f"| {gsrl} safer than {csrl} | {count(lambda g, c: safety(g) > safety(c), gsrl, csrl)} |"]
+        for kind, safe in (("det", det), ("sto", sto)):
+            lines += [f"| {gsrl} safer than {csrl}, in eval {kind} | "
+                      f"{count(lambda g, c: safe(g) > safe(c), gsrl, csrl, tie=lambda g, c: safe(g) == safe(c))} |"]
+        lines += [f"| {gsrl} both safer and higher in return than {csrl} | "
                   f"{count(lambda g, c: safety(g) > safety(c) and ret(g) > ret(c), gsrl, csrl)} |"]
+        for kind, ev in (("det", lambda r: r.eval), ("sto", lambda r: r.eval["stochastic"])):
+            lines += [f"| {gsrl} both safer and higher in return than {csrl}, in eval {kind} | "
+                      f"{count(lambda g, c: ev(g)['safe_rate'] > ev(c)['safe_rate'] and ev(g)['return_mean'] > ev(c)['return_mean'], gsrl, csrl)} |"]
     others = [name for name in dict.fromkeys(n for _, n in cell) if name != "Unconstrained"]
     lines += [f"| {gsrl} higher in return than PSRL | {count(lambda g, p: ret(g) > ret(p), gsrl, 'PSRL')} |",
               f"| Unconstrained highest in return | "
@@ -327,6 +335,8 @@ def readme_table1(runs: list[Run], N: int = 5) -> str:
         return f"{sum(per_task)} of {len(envs_in) * len(seeds)} (per task {' / '.join(map(str, per_task))})"
     safety, ret = (lambda r: r.summary["safety_mean"]), (lambda r: r.summary["return_mean"])
     det = lambda r: r.eval["safe_rate"]
+    sto = lambda r: r.eval["stochastic"]["safe_rate"]
+    stochastic = all("stochastic" in r.eval for r in runs)  # records from before the stochastic evaluation have none
     gsrl = names[-1]
     lines += ["", f"**The paper's claims over the {len(envs_in) * len(seeds)} task-seeds** (per task in the table's "
               f"order, {', '.join(envs_in)}; the training statistic unless it says eval):"]
@@ -334,7 +344,9 @@ def readme_table1(runs: list[Run], N: int = 5) -> str:
         lines += [f"- {gsrl} is safer than {csrl} on {count(lambda g, c: safety(g) > safety(c), gsrl, csrl)}; both "
                   f"safer and higher in return on {count(lambda g, c: safety(g) > safety(c) and ret(g) > ret(c), gsrl, csrl)}; "
                   f"in the deterministic eval safer on {count(lambda g, c: det(g) > det(c), gsrl, csrl)} and equal on "
-                  f"{count(lambda g, c: det(g) == det(c), gsrl, csrl)}."]
+                  f"{count(lambda g, c: det(g) == det(c), gsrl, csrl)}"
+                  + (f"; in the stochastic eval safer on {count(lambda g, c: sto(g) > sto(c), gsrl, csrl)} and equal on "
+                     f"{count(lambda g, c: sto(g) == sto(c), gsrl, csrl)}" if stochastic else "") + "."]
     lines += [f"- {gsrl} is higher in return than PSRL on {count(lambda g, p: ret(g) > ret(p), gsrl, 'PSRL')}.",
               f"- Unconstrained RL is the highest in return on "
               f"{sum(all(ret(u) > ret(next(r for r in cell[e, n] if r.cfg.seed == u.cfg.seed)) for n in names[1:]) for e in envs_in for u in cell[e, names[0]])}"
@@ -353,9 +365,10 @@ def frontier_settings(N: int, deltas: list[float], budgets: list[float]) -> list
 def frontier(env: str, seeds: list[int], N: int, deltas: list[float], budgets: list[float], base: dict,
              workers: int, ray_address: str | None, results: Path, train: bool = True,
              eval_episodes: int = EVAL_EPISODES) -> str:
-    """Return against safety as each constraint is tightened: results/frontier.md and frontier.png, from the records.
+    """Return against safety as each constraint is tightened: results/frontier-<env>.md and .png, from the records.
 
-    One marker per run: its eval's mean return against its safe rate, the error bar reaching down to the
+    One marker per run: its stochastic eval's mean return against its safe rate (the policy as trained: the
+    deterministic one is safe in every episode on ball-run at any target tried), the error bar reaching down to the
     Clopper-Pearson 95 % lower bound; one line per method through the means over seeds. A second panel draws
     the same runs by the paper's training statistic, where the stochastic policies' safety is told apart."""
     points = [(method, x, grid_config(base, env, seed, **over))
@@ -365,37 +378,41 @@ def frontier(env: str, seeds: list[int], N: int, deltas: list[float], budgets: l
     for (method, x, _), run in zip(points, runs):
         by.setdefault(method, {}).setdefault(x, []).append(run)
     lines = [f"Return-safety frontier on {env}, seeds {', '.join(map(str, seeds))}: each run's policy evaluated for",
-             f"{eval_episodes} episodes; safe rate per seed (its Clopper-Pearson 95 % lower bound), and pooled over the seeds.",
-             "Training: the paper's statistic, mean ± sample std (n − 1) across seeds.", "",
+             f"{eval_episodes} episodes sampling its actions as in training (the policy trained; the figure's eval panel), safe",
+             "rate per seed with its Clopper-Pearson 95 % lower bound, and pooled over the seeds, then the same pooled by its",
+             "mean action (det). Training: the paper's statistic, mean ± sample std (n − 1) across seeds.", "",
              "| method | δ or budget d | eval: return per seed | eval: safe rate per seed (95 % lower bound) "
-             "| eval: return | eval: safe k / n (95 % lower bound) | training: return | training: safety |",
-             "|---|---|---|---|---|---|---|---|"]
+             "| eval: return | eval: safe k / n (95 % lower bound) | eval det: safe k / n (95 % lower bound) "
+             "| training: return | training: safety |",
+             "|---|---|---|---|---|---|---|---|---|"]
     for method, xs in by.items():
         for x, members in xs.items():
-            k, n, lower = pooled_safety([r.eval for r in members])
+            evals = [r.eval["stochastic"] for r in members]
+            pooled = [pooled_safety(e) for e in (evals, [r.eval for r in members])]
             lines.append(f"| {method} | {'d' if 'eq. 4' in method else 'δ'} = {x:g} | "
-                         + " / ".join(f"{r.eval['return_mean']:.1f}" for r in members) + " | "
-                         + " / ".join(f"{r.eval['safe_rate']:.3f} ({r.eval['safe_rate_lower95']:.3f})" for r in members)
-                         + f" | {mean_std([r.eval['return_mean'] for r in members])} | {k} / {n} = {k / n:.3f} ({lower:.3f}) | "
+                         + " / ".join(f"{e['return_mean']:.1f}" for e in evals) + " | "
+                         + " / ".join(f"{e['safe_rate']:.3f} ({e['safe_rate_lower95']:.3f})" for e in evals)
+                         + f" | {mean_std([e['return_mean'] for e in evals])} | "
+                         + " | ".join(f"{k} / {n} = {k / n:.3f} ({lower:.3f})" for k, n, lower in pooled) + " | "
                          f"{mean_std([r.summary['return_mean'] for r in members])} | "
                          f"{mean_std([r.summary['safety_mean'] for r in members])} |")
     text = "\n".join(lines) + "\n"
     results.mkdir(parents=True, exist_ok=True)
-    (results / "frontier.md").write_text(text)
+    (results / f"frontier-{env}.md").write_text(text)
 
     plt = pyplot()
     fig, axes = plt.subplots(1, 2, figsize=(13, 5))
     for method, xs in by.items():
         every = [r for members in xs.values() for r in members]
         label = f"{method} ({'d' if 'eq. 4' in method else 'δ'} = {', '.join(f'{x:g}' for x in xs)})"
-        for ax, (safe, ret) in zip(axes, ((lambda r: r.eval["safe_rate"], lambda r: r.eval["return_mean"]),
+        for ax, (safe, ret) in zip(axes, ((lambda r: r.eval["stochastic"]["safe_rate"], lambda r: r.eval["stochastic"]["return_mean"]),
                                           (lambda r: r.summary["safety_mean"], lambda r: r.summary["return_mean"]))):
             line, = ax.plot([statistics.fmean(map(safe, m)) for m in xs.values()],
                             [statistics.fmean(map(ret, m)) for m in xs.values()], "-", lw=1.2, label=label)
-            bars = [[safe(r) - r.eval["safe_rate_lower95"] for r in every], [0] * len(every)] if ax is axes[0] else None
+            bars = [[safe(r) - r.eval["stochastic"]["safe_rate_lower95"] for r in every], [0] * len(every)] if ax is axes[0] else None
             ax.errorbar(list(map(safe, every)), list(map(ret, every)), xerr=bars, fmt="o", ms=4,
                         color=line.get_color(), alpha=0.7, capsize=2, lw=0.8)
-    axes[0].set(title=f"{env}, eval: P(episode safe), bar to its 95 % lower bound", xlabel="eval: safe rate",
+    axes[0].set(title=f"{env}, stochastic eval: P(episode safe), bar to its 95 % lower bound", xlabel="eval: safe rate",
                 ylabel="eval: mean return")
     axes[1].set(title=f"{env}, training: the paper's statistic", xlabel="training safety", ylabel="training return")
     for ax in axes:
@@ -403,7 +420,7 @@ def frontier(env: str, seeds: list[int], N: int, deltas: list[float], budgets: l
         ax.grid(alpha=0.3)
     axes[0].legend(fontsize=8)
     fig.tight_layout()
-    fig.savefig(results / "frontier.png", dpi=110)
+    fig.savefig(results / f"frontier-{env}.png", dpi=110)
     plt.close(fig)
     return text
 

@@ -824,7 +824,8 @@ def table_cmd(envs, N, seeds, episodes, horizon, lam_lr, workers, ray_address, o
 @grid_options
 def frontier_cmd(env, N, deltas, budgets, seeds, episodes, horizon, lam_lr, workers, ray_address, out, results, eval_episodes, draw_only):
     """The return-safety frontier: each method's evaluated return against its evaluated safe rate as its
-    constraint is tightened (results/frontier.md, frontier.png). At delta = 0.05 and d = 0.05 its runs are Table 1's."""
+    constraint is tightened (results/frontier-<env>.md and .png; the eval panel is the stochastic evaluation). At
+    delta = 0.05 and d = 0.05 its runs are Table 1's."""
     import experiments
     base = dict(episodes=episodes, horizon=horizon, lam_lr=lam_lr, out=out, live=False)
     try:  # every point's Config, checked before any run starts

@@ -110,7 +110,7 @@ def test_frontier_draws_one_point_per_run_from_the_records(grid_dir):
     rows = [line.split("|") for line in text.splitlines() if line.startswith("| GSRL") or line.startswith("| CSRL")]
     assert [(r[1].strip(), r[2].strip()) for r in rows] == [
         ("GSRL-3", "δ = 0.05"), ("CSRL (Alg. 1)", "δ = 0.05"), ("CSRL (eq. 4)", "d = 0.05"), ("CSRL (eq. 4)", "d = 2")]
-    assert (tmp_path / "results" / "frontier.png").stat().st_size > 0
+    assert (tmp_path / "results" / "frontier-ball-run.png").stat().st_size > 0 and (tmp_path / "results" / "frontier-ball-run.md").is_file()
     record = tmp_path / "results" / "records" / "ball-run-N0-count-d2-ppo-s0.json"
     pooled = json.loads(record.read_text())
     record.unlink()
