@@ -354,6 +354,43 @@ def readme_table1(runs: list[Run], N: int = 5) -> str:
     return "\n".join(lines) + "\n"
 
 
+def readme_frontier(runs: list[Run], env: str, N: int = 5) -> str:
+    """The README's frontier block for one task, generated from the records: by target, each method's paper's
+    statistic (return at training safety, mean ± sample std over seeds), then which method is safest in the mean at
+    each target, the CMDP's costs, and how many policies each evaluation finds safe in every episode."""
+    gsrl, csrl, cmdp = f"GSRL-{N}", "CSRL (Alg. 1)", "CSRL (eq. 4)"
+    runs = [r for r in runs if r.cfg.env == env]
+    by = {}
+    for r in runs:
+        method = setting_name(r.cfg)
+        if method in (gsrl, csrl) and r.cfg.dual_on == "episode":
+            by.setdefault((method, r.cfg.delta), []).append(r)
+        elif method == cmdp:
+            by.setdefault((cmdp, r.cfg.budget), []).append(r)
+    deltas = sorted({x for m, x in by if m != cmdp}, reverse=True)
+    budgets = sorted({x for m, x in by if m == cmdp}, reverse=True)
+    cell = lambda members: (f"{mean_std([r.summary['return_mean'] for r in members])} at "
+                            f"{mean_std([r.summary['safety_mean'] for r in members])}")
+    lines = [f"| target | {gsrl} | {csrl} | | {cmdp} |", "|---|---|---|---|---|"]
+    for delta, d in zip(deltas, budgets):
+        lines.append(f"| δ = {delta:g} | {cell(by[gsrl, delta])} | {cell(by[csrl, delta])} | d = {d:g} | {cell(by[cmdp, d])} |")
+    safest = [max(((m, x) for m, x in by if m != cmdp and x == delta),
+                  key=lambda k: statistics.fmean(r.summary["safety_mean"] for r in by[k]))[0] for delta in deltas]
+    lines += ["", f"In the mean over seeds, the safer of {gsrl} and {csrl} at δ = "
+              + ", ".join(f"{delta:g}: {m}" for delta, m in zip(deltas, safest)) + "; the CMDP's safety ranges over "
+              + f"{min(statistics.fmean(r.summary['safety_mean'] for r in by[cmdp, d]) for d in budgets):.2f}–"
+              + f"{max(statistics.fmean(r.summary['safety_mean'] for r in by[cmdp, d]) for d in budgets):.2f}, and its episode cost over "
+              + "the last 100 episodes, per budget: "
+              + "; ".join(f"d = {d:g}: " + " / ".join(f"{r.curves['avg_cost'][-1]:.2f}" for r in sorted(by[cmdp, d], key=lambda r: r.cfg.seed))
+                          for d in sorted(budgets)) + "."]
+    every = [r for members in by.values() for r in members]
+    kinds = [("deterministically", lambda r: r.eval)] + [("stochastically", lambda r: r.eval["stochastic"])] * all(
+        "stochastic" in r.eval for r in every)
+    lines += [f"Evaluated {kind}, {sum(ev(r)['safe_rate'] == 1.0 for r in every)} of {len(every)} policies are safe in "
+              f"every one of their {every[0].eval['episodes']} episodes." for kind, ev in kinds]
+    return "\n".join(lines) + "\n"
+
+
 # ---------------------------------------------------------------------------------------------- the frontier
 
 def frontier_settings(N: int, deltas: list[float], budgets: list[float]) -> list[tuple[str, float, dict]]:

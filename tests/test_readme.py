@@ -9,10 +9,15 @@ import experiments
 
 ROOT = Path(__file__).resolve().parent.parent
 BLOCK = re.compile(r"<!-- table1 from (\S+): [^\n]*-->\n(.*?)<!-- /table1 -->", re.S)
+FRONTIER = re.compile(r"<!-- frontier of (\S+) from (\S+): [^\n]*-->\n(.*?)<!-- /frontier -->", re.S)
+
+
+def records_in(folder: Path) -> list[experiments.Run]:
+    return [experiments.read_record(p) for p in sorted(folder.glob("*.json"))]
 
 
 def table1_from(records: Path) -> str:
-    return experiments.readme_table1([experiments.read_record(p) for p in sorted(records.glob("*.json"))])
+    return experiments.readme_table1(records_in(records))
 
 
 def test_readme_table1_block_is_generated_from_its_records():
@@ -21,6 +26,14 @@ def test_readme_table1_block_is_generated_from_its_records():
     for records, text in blocks:
         expected = table1_from(ROOT / records)
         assert text == expected, f"README's block from {records} drifted from its records; it should read:\n{expected}"
+
+
+def test_readme_frontier_blocks_are_generated_from_their_records():
+    blocks = FRONTIER.findall((ROOT / "README.md").read_text())
+    assert blocks, "the README has no generated frontier block"
+    for env, records, text in blocks:
+        expected = experiments.readme_frontier(records_in(ROOT / records), env)
+        assert text == expected, f"README's {env} frontier drifted from {records}; it should read:\n{expected}"
 
 
 def test_a_changed_record_changes_the_block(tmp_path):
