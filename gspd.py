@@ -57,9 +57,10 @@ DUALS = ("sgd", "pid", "bounded")
 DUAL_ON = ("episode", "count")
 VECTORS = ("sync", "async", "auto")
 # eta_lam by --dual and --dual-on (docs/learner.md): the bounded dual's step is in standard errors of the error, not
-# the error itself; on the count (the CMDP) its lam settles some 40 times higher, so its step is 25 times larger.
+# the error itself; on the count (the CMDP) its lam must climb to hundreds, so its step is 5 times larger (25 times
+# collapsed a tuning seed).
 LAM_LR = {("sgd", "episode"): 0.2, ("sgd", "count"): 0.2, ("pid", "episode"): 0.2, ("pid", "count"): 0.2,
-          ("bounded", "episode"): 0.04, ("bounded", "count"): 1.0}
+          ("bounded", "episode"): 0.04, ("bounded", "count"): 0.2}
 T_CLIP = 2.0  # the bounded dual's integral steps by at most this many standard errors times eta_lam
 ASYNC_WINS = ("car-run", "car-circle")  # where --vector async beat sync in training, every bench run (docs/speed.md)
 # the options that only steer the dual, refused with --unconstrained (--delta stays: it is eval's target too)
@@ -89,7 +90,7 @@ class Config:
     unconstrained: bool = field(default=False, metadata={"help": "Keep lam at 0 and make no dual steps: plain RL, the paper's upper bound on return."})
     delta: float = field(default=0.05, metadata={"help": "Allowed failure probability: the target is P(episode safe) >= 1 - delta (the paper: 0.05)."})
     lam0: float = field(default=0.0, metadata={"help": "Initial dual variable lam^0 (the paper: 0)."})
-    lam_lr: float | None = field(default=None, metadata={"help": "Dual step eta_lam (not in the paper), lam in reward units [default: 0.04, 1 on the count; sgd, pid: 0.2]."})
+    lam_lr: float | None = field(default=None, metadata={"help": "Dual step eta_lam (not in the paper), lam in reward units [default: 0.04, 0.2 on the count; sgd, pid: 0.2]."})
     lam_max: float | None = field(default=None, metadata={"help": "Optional cap on lam, so a run that cannot be made safe does not blow up [default: no cap]."})
     dual_on: str = field(default="episode", metadata={"help": "What the dual steps on: episode, its safety S (Algorithm 1); count, its window violations vs --budget."})
     budget: float | None = field(default=None, metadata={"help": "--dual-on count: allowed expected window violations per episode [default: delta, Theorem 2's threshold]."})
