@@ -46,7 +46,7 @@ import pybullet_data
 
 
 def _quiet_import(name):
-    """Import a module with fds 1 and 2 sent to /dev/null: pybullet's C code prints its build time on import (to
+    """Import a module with fds 1 and 2 sent to the null device (os.devnull): pybullet's C code prints its build time on import (to
     stderr in pybullet 3.2.7, to stdout in some other builds), ahead of every command's output, --help's too, and in
     every spawned worker.
     The fds, not sys.stdout and sys.stderr, since C writes to them (they are pytest's files under its capture); C's
