@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import statistics
 import subprocess
 from concurrent.futures import ProcessPoolExecutor
@@ -354,10 +355,20 @@ def readme_table1(runs: list[Run], N: int = 5) -> str:
     return "\n".join(lines) + "\n"
 
 
+def curve_verdict(ours: list[tuple[float, float]], theirs: list[tuple[float, float]]) -> str:
+    """Where one frontier lies against another, each a list of (safety, return) points: "lies above" when each of
+    their points is matched or beaten in both by one of ours, "lies below" when each of ours is by one of theirs,
+    "lies level with" when both hold, "crosses" when neither does (each curve is better somewhere)."""
+    covers = lambda a, b: all(any(p[0] >= q[0] and p[1] >= q[1] for p in a) for q in b)
+    return {(True, True): "lies level with", (True, False): "lies above", (False, True): "lies below",
+            (False, False): "crosses"}[covers(ours, theirs), covers(theirs, ours)]
+
+
 def readme_frontier(runs: list[Run], env: str, N: int = 5) -> str:
     """The README's frontier block for one task, generated from the records: by target, each method's paper's
     statistic (return at training safety, mean ± sample std over seeds), then which method is safest in the mean at
-    each target, the CMDP's costs, and how many policies each evaluation finds safe in every episode."""
+    each target, the CMDP's costs, where GSRL's curve lies against each other method's (`curve_verdict`), and how
+    many policies each evaluation finds safe in every episode."""
     gsrl, csrl, cmdp = f"GSRL-{N}", "CSRL (Alg. 1)", "CSRL (eq. 4)"
     runs = [r for r in runs if r.cfg.env == env]
     by = {}
@@ -384,11 +395,31 @@ def readme_frontier(runs: list[Run], env: str, N: int = 5) -> str:
               + "; ".join(f"d = {d:g}: " + " / ".join(f"{r.curves['avg_cost'][-1]:.2f}" for r in sorted(by[cmdp, d], key=lambda r: r.cfg.seed))
                           for d in sorted(budgets)) + "."]
     every = [r for members in by.values() for r in members]
-    kinds = [("deterministically", lambda r: r.eval)] + [("stochastically", lambda r: r.eval["stochastic"])] * all(
-        "stochastic" in r.eval for r in every)
+    stochastic = all("stochastic" in r.eval for r in every)
+    measures = [("the training statistic", lambda r: (r.summary["safety_mean"], r.summary["return_mean"]))] + [
+        ("the stochastic evaluation (return at safe rate)",
+         lambda r: (r.eval["stochastic"]["safe_rate"], r.eval["stochastic"]["return_mean"]))] * stochastic
+    curve = lambda method, point: [tuple(statistics.fmean(point(r)[i] for r in members) for i in (0, 1))
+                                   for (m, _), members in by.items() if m == method]
+    lines += [f"By {name}, {gsrl}'s curve (means over seeds) "
+              + " and ".join(f"{curve_verdict(curve(gsrl, point), curve(other, point))} {other}'s" for other in (csrl, cmdp))
+              + "." for name, point in measures]
+    kinds = [("deterministically", lambda r: r.eval)] + [("stochastically", lambda r: r.eval["stochastic"])] * stochastic
     lines += [f"Evaluated {kind}, {sum(ev(r)['safe_rate'] == 1.0 for r in every)} of {len(every)} policies are safe in "
               f"every one of their {every[0].eval['episodes']} episodes." for kind, ev in kinds]
     return "\n".join(lines) + "\n"
+
+
+README_BLOCK = re.compile(r"(<!-- (table1|frontier of (\S+)) from (\S+): [^\n]*-->\n)(.*?)(<!-- /(?:table1|frontier) -->)", re.S)
+
+
+def readme_blocks(text: str, root: Path) -> str:
+    """`text` (the README) with each generated block remade from the records its marker names, relative to `root`:
+    `make readme` writes it, and tests/test_readme.py fails when the README differs from it."""
+    def remade(m: re.Match) -> str:
+        runs = [read_record(p) for p in sorted((root / m[4]).glob("*.json"))]
+        return m[1] + (readme_table1(runs) if m[2] == "table1" else readme_frontier(runs, m[3])) + m[6]
+    return README_BLOCK.sub(remade, text)
 
 
 # ---------------------------------------------------------------------------------------------- the frontier

@@ -183,6 +183,34 @@ def strings(value):
     return [value] if isinstance(value, str) else []
 
 
+def test_draw_only_redraws_every_table_and_figure_byte_for_byte_from_the_records_alone(grid_dir, tmp_path):
+    src, _ = grid_dir
+    base = {**BASE, "env": "ball-run", "out": str(tmp_path / "no-runs")}
+    drawn = {}
+    for clone in ("a", "b"):  # two fresh clones: the records, no run folders
+        results = tmp_path / clone / "results"
+        shutil.copytree(src / "results" / "records", results / "records")
+        grid(tmp_path / clone, train=False)
+        experiments.frontier("ball-run", [0], 3, [0.05], [0.05], base, workers=1, ray_address=None, results=results,
+                             train=False, eval_episodes=4)
+        experiments.sweep([0, 19], [0], base, workers=1, ray_address=None, results=results, train=False, eval_episodes=4)
+        drawn[clone] = {p.name: p.read_bytes() for p in results.iterdir() if p.is_file()}
+    assert sorted(drawn["a"]) == ["ball-run.png", "frontier-ball-run.md", "frontier-ball-run.png", "nsweep.md",
+                                  "nsweep.png", "table1.md"]
+    assert drawn["a"] == drawn["b"] and not any((tmp_path / d).exists() for d in ("no-runs", "a/runs", "b/runs"))
+    for name in ("table1.md", "ball-run.png"):  # as drawn by the grid that trained the runs
+        assert drawn["a"][name] == (src / "results" / name).read_bytes(), name
+
+
+def test_curve_verdict_by_hand():
+    theirs = [(0.9, 10.0), (0.5, 20.0)]  # (safety, return)
+    assert experiments.curve_verdict([(0.95, 12.0), (0.6, 25.0)], theirs) == "lies above"  # each of theirs beaten in both
+    assert experiments.curve_verdict(theirs, [(0.95, 12.0), (0.6, 25.0)]) == "lies below"
+    assert experiments.curve_verdict(theirs, theirs) == "lies level with"
+    assert experiments.curve_verdict([(0.95, 5.0), (0.5, 30.0)], theirs) == "crosses"  # safest, and highest, but not both
+    assert experiments.curve_verdict([(0.9, 10.0), (0.5, 30.0)], theirs) == "lies above"  # a tie in one point is matched
+
+
 def test_committed_records_hold_no_absolute_path_and_still_load():
     """A record travels to other machines: its config names no folder of the machine that made it."""
     paths = sorted((Path(__file__).parent.parent / "results").glob("**/*.json"))
