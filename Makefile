@@ -5,7 +5,7 @@ PY     := $(VENV)/bin/python
 # PyPI bullet-safety-gym, the speed reference of bench-envs, gets a venv of its own: it pins an older gymnasium
 REF    := .venv-ref
 
-.PHONY: install run test test-ray bench bench-envs bench-agents bench-train table frontier sweep readme pictures
+.PHONY: install run test test-ray bench bench-envs bench-agents bench-train table frontier sweep docs pictures
 
 install: $(VENV)/.installed
 
@@ -45,8 +45,8 @@ bench-train: install
 
 # The grids train only the runs without a record in results/records/ and draw from the records: stop them
 # at will, re-run them (on any machine, from the committed records) to continue.
-readme: install         ## remake the README's generated blocks (Table 1, the frontiers) from the records they name
-	$(PY) -c "import experiments, pathlib; p = pathlib.Path('README.md'); p.write_text(experiments.readme_blocks(p.read_text(), pathlib.Path('.')))"
+docs: install           ## remake the generated blocks of README.md and docs/*.md (Table 1, frontiers, per-seed tables) from their records
+	$(PY) -c "import experiments, pathlib, sys; [p.write_text(experiments.generated_blocks(p.read_text(), pathlib.Path('.'))) for p in map(pathlib.Path, sys.argv[1:])]" README.md docs/*.md
 
 sweep: install          ## the N sweep on ball-run, 3 seeds
 	$(PY) gspd.py sweep --env ball-run --Ns 0,1,2,5,10,50,T --seeds 0,1,2

@@ -410,16 +410,24 @@ def readme_frontier(runs: list[Run], env: str, N: int = 5) -> str:
     return "\n".join(lines) + "\n"
 
 
-README_BLOCK = re.compile(r"(<!-- (table1|frontier of (\S+)) from (\S+): [^\n]*-->\n)(.*?)(<!-- /(?:table1|frontier) -->)", re.S)
+GENERATED = re.compile(r"(<!-- (table1|frontier of \S+|seeds) from (\S+): [^\n]*-->\n)(.*?)(<!-- /(?:table1|frontier|seeds) -->)", re.S)
 
 
-def readme_blocks(text: str, root: Path) -> str:
-    """`text` (the README) with each generated block remade from the records its marker names, relative to `root`:
-    `make readme` writes it, and tests/test_readme.py fails when the README differs from it."""
+def generated_blocks(text: str, root: Path) -> str:
+    """`text` (a Markdown file) with each generated block remade from the records its marker names, relative to
+    `root`: `<!-- table1 from FOLDER: ... -->` (`readme_table1`), `<!-- frontier of TASK from FOLDER: ... -->`
+    (`readme_frontier`) and `<!-- seeds from GLOB: ... -->` (`seeds_table`, what `gspd.py plot` prints), each
+    closed by its `<!-- /kind -->`. `make docs` writes them; tests/test_readme.py fails when a file differs."""
     def remade(m: re.Match) -> str:
-        runs = [read_record(p) for p in sorted((root / m[4]).glob("*.json"))]
-        return m[1] + (readme_table1(runs) if m[2] == "table1" else readme_frontier(runs, m[3])) + m[6]
-    return README_BLOCK.sub(remade, text)
+        kind, source = m[2], m[3]
+        paths = sorted(root.glob(source)) if kind == "seeds" else sorted((root / source).glob("*.json"))
+        runs = [read_record(p) for p in paths]
+        if kind == "seeds":
+            body = seeds_table(runs) if runs else "No records yet.\n"
+        else:
+            body = readme_table1(runs) if kind == "table1" else readme_frontier(runs, kind.split()[-1])
+        return m[1] + body + m[5]
+    return GENERATED.sub(remade, text)
 
 
 # ---------------------------------------------------------------------------------------------- the frontier

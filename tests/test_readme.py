@@ -1,28 +1,35 @@
-"""The README's generated blocks are true to the records they name: every number and count in them is remade
-from the records (`experiments.readme_blocks`, which `make readme` writes), so a block that drifts from its
-records fails here."""
+"""The generated blocks of the README and docs/ are true to the records they name: every number and count in them
+is remade from the records (`experiments.generated_blocks`, which `make docs` writes), so a block that drifts from
+its records fails here."""
 import difflib
 import json
 import shutil
 from pathlib import Path
 
+import pytest
+
 import experiments
 
 ROOT = Path(__file__).resolve().parent.parent
+FILES = [ROOT / "README.md", *sorted((ROOT / "docs").glob("*.md"))]
 
 
-def test_readme_blocks_are_generated_from_their_records():
-    text = (ROOT / "README.md").read_text()
-    markers = experiments.README_BLOCK.findall(text)
-    assert {m[1].split()[0] for m in markers} == {"table1", "frontier"}, "the README lacks a generated block"
-    expected = experiments.readme_blocks(text, ROOT)
-    diff = "".join(difflib.unified_diff(text.splitlines(True), expected.splitlines(True), "README.md", "remade"))
-    assert text == expected, f"README's generated blocks drifted from their records (`make readme` remakes them):\n{diff}"
+@pytest.mark.parametrize("path", FILES, ids=lambda p: p.name)
+def test_generated_blocks_are_remade_from_their_records(path):
+    text = path.read_text()
+    expected = experiments.generated_blocks(text, ROOT)
+    diff = "".join(difflib.unified_diff(text.splitlines(True), expected.splitlines(True), path.name, "remade"))
+    assert text == expected, f"{path.name}'s generated blocks drifted from their records (`make docs` remakes them):\n{diff}"
+
+
+def test_the_readme_and_the_learner_doc_have_their_generated_blocks():
+    kinds = lambda path: {m[1].split()[0] for m in experiments.GENERATED.findall(path.read_text())}
+    assert kinds(ROOT / "README.md") == {"table1", "frontier"} and kinds(ROOT / "docs" / "learner.md") == {"seeds"}
 
 
 def test_a_changed_record_changes_the_block(tmp_path):
     text = (ROOT / "README.md").read_text()
-    (_, _, _, records, block, _), *_ = (m for m in experiments.README_BLOCK.findall(text) if m[1] == "table1")
+    (_, _, records, block, _), *_ = (m for m in experiments.GENERATED.findall(text) if m[1] == "table1")
     copy = tmp_path / records
     shutil.copytree(ROOT / records, copy)
     path = copy / "car-reach-N5-td3-s1.json"
