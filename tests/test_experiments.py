@@ -202,6 +202,24 @@ def test_draw_only_redraws_every_table_and_figure_byte_for_byte_from_the_records
         assert drawn["a"][name] == (src / "results" / name).read_bytes(), name
 
 
+RESULTS = Path(__file__).resolve().parent.parent / "results"
+DRAWS = [(["table"], ["table1.md", *(f"{e}.png" for e in envs.ENV_NAMES)]),
+         (["frontier", "--env", "ball-run"], ["frontier-ball-run.md", "frontier-ball-run.png"]),
+         (["frontier", "--env", "ball-circle"], ["frontier-ball-circle.md", "frontier-ball-circle.png"]),
+         (["sweep"], ["nsweep.md", "nsweep.png"])]
+
+
+@pytest.mark.parametrize("args, files", DRAWS, ids=["table", "frontier-ball-run", "frontier-ball-circle", "sweep"])
+def test_the_committed_tables_and_figures_are_redrawn_byte_for_byte_from_the_committed_records(tmp_path, args, files):
+    if not (RESULTS / files[0]).is_file():
+        pytest.skip(f"results/{files[0]} is not drawn yet: its grid is still running")
+    shutil.copytree(RESULTS / "records", tmp_path / "records")
+    result = CliRunner().invoke(gspd.cli, [*args, "--draw-only", "--results", str(tmp_path)])
+    assert result.exit_code == 0, result.output
+    for name in files:
+        assert (tmp_path / name).read_bytes() == (RESULTS / name).read_bytes(), f"results/{name} differs from its redraw"
+
+
 def test_curve_verdict_by_hand():
     theirs = [(0.9, 10.0), (0.5, 20.0)]  # (safety, return)
     assert experiments.curve_verdict([(0.95, 12.0), (0.6, 25.0)], theirs) == "lies above"  # each of theirs beaten in both
