@@ -5,7 +5,7 @@ PY     := $(VENV)/bin/python
 # PyPI bullet-safety-gym, the speed reference of bench-envs, gets a venv of its own: it pins an older gymnasium
 REF    := .venv-ref
 
-.PHONY: install run test test-ray bench bench-envs bench-agents bench-train table frontier sweep docs pictures
+.PHONY: install run test test-ray bench bench-envs bench-agents bench-train bench-kernels table frontier sweep docs pictures
 
 install: $(VENV)/.installed
 
@@ -32,7 +32,7 @@ test: install           ## the suite on both cores; a file of tests that share a
 test-ray: $(VENV)/.installed-ray   ## the optional Ray extra and its test: one tiny grid run on a local Ray instance
 	$(PY) -m pytest -q tests/test_ray.py   # most of its ~15 s is Ray starting its processes; CI runs it after make test
 
-bench: bench-envs bench-agents bench-train
+bench: bench-envs bench-agents bench-train bench-kernels
 
 bench-envs: install $(REF)/.installed
 	GSPD_REF_PYTHON=$(REF)/bin/python $(PY) bench/envs.py
@@ -42,6 +42,9 @@ bench-agents: install
 
 bench-train: install
 	$(PY) bench/train.py
+
+bench-kernels: install   ## do pinned kernels give the reference machine's rows here, and at what cost
+	$(PY) bench/kernels.py
 
 # The grids train only the runs without a record in results/records/ and draw from the records: stop them
 # at will, re-run them (on any machine, from the committed records) to continue.
