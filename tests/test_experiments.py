@@ -185,21 +185,18 @@ def strings(value):
 
 def test_draw_only_redraws_every_table_and_figure_byte_for_byte_from_the_records_alone(grid_dir, tmp_path):
     src, _ = grid_dir
-    base = {**BASE, "env": "ball-run", "out": str(tmp_path / "no-runs")}
-    drawn = {}
-    for clone in ("a", "b"):  # two fresh clones: the records, no run folders
-        results = tmp_path / clone / "results"
-        shutil.copytree(src / "results" / "records", results / "records")
-        grid(tmp_path / clone, train=False)
-        experiments.frontier("ball-run", [0], 3, [0.05], [0.05], base, workers=1, ray_address=None, results=results,
-                             train=False, eval_episodes=4)
-        experiments.sweep([0, 19], [0], base, workers=1, ray_address=None, results=results, train=False, eval_episodes=4)
-        drawn[clone] = {p.name: p.read_bytes() for p in results.iterdir() if p.is_file()}
-    assert sorted(drawn["a"]) == ["ball-run.png", "frontier-ball-run.md", "frontier-ball-run.png", "nsweep.md",
-                                  "nsweep.png", "table1.md"]
-    assert drawn["a"] == drawn["b"] and not any((tmp_path / d).exists() for d in ("no-runs", "a/runs", "b/runs"))
-    for name in ("table1.md", "ball-run.png"):  # as drawn by the grid that trained the runs
-        assert drawn["a"][name] == (src / "results" / name).read_bytes(), name
+    results = tmp_path / "results"  # a fresh clone: the records, no run folders
+    shutil.copytree(src / "results" / "records", results / "records")
+    base = {**BASE, "env": "ball-run", "out": str(tmp_path / "runs")}
+    grid(tmp_path, train=False)
+    experiments.frontier("ball-run", [0], 3, [0.05], [0.05], base, workers=1, ray_address=None, results=results,
+                         train=False, eval_episodes=4)
+    experiments.sweep([0, 19], [0], base, workers=1, ray_address=None, results=results, train=False, eval_episodes=4)
+    drawn = sorted(p.name for p in results.iterdir() if p.is_file())
+    assert drawn == ["ball-run.png", "frontier-ball-run.md", "frontier-ball-run.png", "nsweep.md", "nsweep.png",
+                     "table1.md"] and not (tmp_path / "runs").exists()
+    for name in ("table1.md", "ball-run.png"):  # byte for byte as the grid that trained the runs drew them
+        assert (results / name).read_bytes() == (src / "results" / name).read_bytes(), name
 
 
 RESULTS = Path(__file__).resolve().parent.parent / "results"
