@@ -534,7 +534,8 @@ def group_runs(runs: list[Run]) -> list[tuple[str, list[Run]]]:
         cfg, seeds = members[0].cfg, len({r.cfg.seed for r in members})
         label = ", ".join([cfg.env] * ("env" in varying) + [setting_name(cfg)]
                           + [f"{k}={getattr(cfg, k)}" for k in sorted(varying - {"env", "N", "unconstrained", "dual_on", "agent", "algo"})
-                             if getattr(cfg, k) is not None]  # a budget is the count dual's only
+                             if getattr(cfg, k) is not None  # a budget is the count dual's only
+                             and not (cfg.unconstrained and k in gspd.DUAL_ONLY)]  # and no dual steps plain RL
                           + [f"{seeds} seed{'s' * (seeds > 1)}"])
         labelled.append((label, members))
     return labelled

@@ -56,6 +56,9 @@ def test_table_runs_the_five_settings_records_them_and_draws_from_the_records(gr
     assert rec["config"]["vector"] == "sync"  # in a grid, where every core has a run, a run steps its envs itself
     assert rec["curves"]["episode"] == [1, 2, 3, 4] and rec["eval"]["episodes"] == 4 and rec["commit"]
     assert rec["config"]["out"] == "runs" and rec["summary"]["machines"] == [runfolder.machine()]  # records travel
+    labels = [label for label, _ in experiments.group_runs([experiments.read_record(p) for p in sorted(records.iterdir())])]
+    assert labels == ["CSRL (eq. 4), budget=0.05, lam_lr=0.2, 1 seed", "CSRL (Alg. 1), lam_lr=0.04, 1 seed",
+                      "PSRL, lam_lr=0.04, 1 seed", "GSRL-3, lam_lr=0.04, 1 seed", "Unconstrained, 1 seed"]  # no dual, no step
 
 
 def test_a_grid_restarted_from_its_records_trains_only_what_is_missing(grid_dir, tmp_path):
