@@ -59,6 +59,7 @@ class Run:
     summary: dict             # gspd.summarize's statistic, and from a finished run wall_time_s
     eval: dict | None         # eval.json, if eval ran
     updates: dict | None = None  # the N sweep's gradient statistics (PPO with measure_g_grad), if any
+    commit: str | None = None    # the commit that made its record (a record's only)
 
 
 def from_folder(run_dir: Path) -> Run:
@@ -113,7 +114,7 @@ def read_record(path: Path) -> Run | None:
     except (OSError, ValueError):
         return None
     try:
-        return Run(gspd.config_from_json(rec["config"]), rec["curves"], rec["summary"], rec["eval"], rec["updates"])
+        return Run(gspd.config_from_json(rec["config"]), rec["curves"], rec["summary"], rec["eval"], rec["updates"], rec["commit"])
     except (KeyError, TypeError, ValueError) as e:
         raise ValueError(f"{path} does not fit this version of gspd ({type(e).__name__}: {e}); "
                          "use the commit that made it, or delete it to make it again") from None
@@ -311,48 +312,64 @@ def readme_table1(runs: list[Run], N: int = 5) -> str:
     """The README's Table 1 block, generated from the records so that no number or count in it can drift from them:
     per task and setting the mean ± sample std over seeds of the paper's statistic, return at training safety, with
     the seeds' marks (`seed_marks`) in words, the paper's pair below; then the paper's claims counted over the
-    task-seeds, per task."""
+    task-seeds, per task. While a grid runs it shows what has landed: a cell names how many seeds it has (or that it
+    has none yet), and the claims are counted over the task-seeds whose five runs all have records."""
     runs = [r for r in runs if r.cfg.delta == gspd.Config.delta and r.cfg.budget in (None, r.cfg.delta)]  # not a frontier's
     names = list(settings(N, runs[0].cfg.horizon))
     envs_in = [e for e in envs.ENV_NAMES if any(r.cfg.env == e for r in runs)]
-    cell = {(e, n): sorted((r for r in runs if r.cfg.env == e and setting_name(r.cfg) == n), key=lambda r: r.cfg.seed)
-            for e in envs_in for n in names}
     seeds = sorted({r.cfg.seed for r in runs})
+    run_of = {(r.cfg.env, setting_name(r.cfg), r.cfg.seed): r for r in runs}
+    cell = {(e, n): [run_of[e, n, s] for s in seeds if (e, n, s) in run_of] for e in envs_in for n in names}
 
     def shown(members):
+        if not members:
+            return "no record yet"
         marks = {m: [r.cfg.seed for r in members if m in seed_marks(r, members)] for m in "cs"}
         words = [f"{what}: seed{'s' * (len(marks[m]) > 1)} {', '.join(map(str, marks[m]))}"
                  for m, what in (("s", "over-safe"), ("c", "low")) if marks[m]]
+        words += [f"seed{'s' * (len(members) > 1)} {', '.join(str(r.cfg.seed) for r in members)} only"] * (len(members) < len(seeds))
         return (f"{mean_std([r.summary['return_mean'] for r in members])} at "
                 f"{statistics.fmean(r.summary['safety_mean'] for r in members):.2f}" + (f" ({'; '.join(words)})" if words else ""))
     lines = [f"| task | {' | '.join(names)} |", "|---|" + "---|" * len(names)]
     for e in envs_in:
-        task = e + " (TD3)" * (cell[e, names[0]][0].cfg.algo == "td3")
+        task = e + " (TD3)" * (next(r for (te, *_), r in run_of.items() if te == e).cfg.algo == "td3")
         lines += [f"| {task} | " + " | ".join(shown(cell[e, n]) for n in names) + " |",
                   "| paper | " + " | ".join(PAPER[e]) + " |"]
 
+    complete = [(e, s) for e in envs_in for s in seeds if all((e, n, s) in run_of for n in names)]
+    done = list(dict.fromkeys(e for e, _ in complete))
+
     def count(claim, a, b):
-        per_task = [sum(claim(x, y) for x, y in zip(cell[e, a], cell[e, b])) for e in envs_in]
-        return f"{sum(per_task)} of {len(envs_in) * len(seeds)} (per task {' / '.join(map(str, per_task))})"
+        per_task = [sum(claim(run_of[e, a, s], run_of[e, b, s]) for te, s in complete if te == e) for e in done]
+        return f"{sum(per_task)} of {len(complete)} (per task {' / '.join(map(str, per_task))})"
     safety, ret = (lambda r: r.summary["safety_mean"]), (lambda r: r.summary["return_mean"])
-    det = lambda r: r.eval["safe_rate"]
-    sto = lambda r: r.eval["stochastic"]["safe_rate"]
-    stochastic = all("stochastic" in r.eval for r in runs)  # records from before the stochastic evaluation have none
-    gsrl = names[-1]
-    lines += ["", f"**The paper's claims over the {len(envs_in) * len(seeds)} task-seeds** (per task in the table's "
-              f"order, {', '.join(envs_in)}; the training statistic unless it says eval):"]
+    evals = [("deterministic", lambda r: r.eval)]
+    if all("stochastic" in r.eval for r in runs):  # records from before the stochastic evaluation have none
+        evals.append(("stochastic", lambda r: r.eval["stochastic"]))
+    gsrl, total = names[-1], len(envs.ENV_NAMES) * len(seeds)
+    lines += ["", f"**The paper's claims over the {len(complete)} task-seeds**"
+              + (f" whose five runs have records so far (of {total} in the full grid)" if len(complete) < total else "")
+              + f" (per task in the table's order, {', '.join(done)}; the training statistic unless it says eval):"]
     for csrl in names[1:3]:
         lines += [f"- {gsrl} is safer than {csrl} on {count(lambda g, c: safety(g) > safety(c), gsrl, csrl)}; both "
-                  f"safer and higher in return on {count(lambda g, c: safety(g) > safety(c) and ret(g) > ret(c), gsrl, csrl)}; "
-                  f"in the deterministic eval safer on {count(lambda g, c: det(g) > det(c), gsrl, csrl)} and equal on "
-                  f"{count(lambda g, c: det(g) == det(c), gsrl, csrl)}"
-                  + (f"; in the stochastic eval safer on {count(lambda g, c: sto(g) > sto(c), gsrl, csrl)} and equal on "
-                     f"{count(lambda g, c: sto(g) == sto(c), gsrl, csrl)}" if stochastic else "") + "."]
+                  f"safer and higher in return on {count(lambda g, c: safety(g) > safety(c) and ret(g) > ret(c), gsrl, csrl)}"
+                  + "".join(f"; in the {kind} eval safer on {count(lambda g, c: ev(g)['safe_rate'] > ev(c)['safe_rate'], gsrl, csrl)}, "
+                            f"equal on {count(lambda g, c: ev(g)['safe_rate'] == ev(c)['safe_rate'], gsrl, csrl)}, and both safer "
+                            f"and higher in return on {count(lambda g, c: ev(g)['safe_rate'] > ev(c)['safe_rate'] and ev(g)['return_mean'] > ev(c)['return_mean'], gsrl, csrl)}"
+                            for kind, ev in evals) + "."]
     lines += [f"- {gsrl} is higher in return than PSRL on {count(lambda g, p: ret(g) > ret(p), gsrl, 'PSRL')}.",
               f"- Unconstrained RL is the highest in return on "
-              f"{sum(all(ret(u) > ret(next(r for r in cell[e, n] if r.cfg.seed == u.cfg.seed)) for n in names[1:]) for e in envs_in for u in cell[e, names[0]])}"
-              f" of {len(envs_in) * len(seeds)}."]
-    return "\n".join(lines) + "\n"
+              f"{sum(all(ret(run_of[e, names[0], s]) > ret(run_of[e, n, s]) for n in names[1:]) for e, s in complete)}"
+              f" of {len(complete)}."]
+    return "\n".join(lines) + "\n" + made_by(runs)
+
+
+def made_by(runs: list[Run]) -> str:
+    """Which commits made the records, and on which machines (CPU model and torch's CPU capability) they trained."""
+    commits = sorted({r.commit for r in runs})
+    machines = sorted({f"{m['cpu']} ({m['torch_cpu_capability']})" for r in runs for m in r.summary.get("machines", [])})
+    return (f"\nThe {len(runs)} records were made by commit{'s' * (len(commits) > 1)} {', '.join(f'`{c}`' for c in commits)}"
+            + (f", trained on {' and '.join(machines)}" if machines else "") + ".\n")
 
 
 def curve_verdict(ours: list[tuple[float, float]], theirs: list[tuple[float, float]]) -> str:

@@ -3,6 +3,7 @@ is remade from the records (`experiments.generated_blocks`, which `make docs` wr
 its records fails here."""
 import difflib
 import json
+import re
 import shutil
 from pathlib import Path
 
@@ -32,9 +33,24 @@ def test_a_changed_record_changes_the_block(tmp_path):
     (_, _, records, block, _), *_ = (m for m in experiments.GENERATED.findall(text) if m[1] == "table1")
     copy = tmp_path / records
     shutil.copytree(ROOT / records, copy)
-    path = copy / "car-reach-N5-td3-s1.json"
+    path = copy / "ball-run-N5-ppo-s0.json"  # GSRL-5, seed 0 of the table's first task
+    csrl = json.loads((copy / "ball-run-N0-ppo-s0.json").read_text())["summary"]["safety_mean"]
     rec = json.loads(path.read_text())
-    rec["summary"]["safety_mean"] = 0.5  # GSRL-5 seed 1 on car-reach: now less safe than both CSRLs
+    was_safer = rec["summary"]["safety_mean"] > csrl
+    rec["summary"]["safety_mean"] = 0.0  # now less safe than CSRL (Alg. 1)
     path.write_text(json.dumps(rec))
     changed = experiments.readme_table1([experiments.read_record(p) for p in sorted(copy.glob("*.json"))])
-    assert changed != block and "on 8 of 18" in changed
+    count = lambda b: int(re.search(r"GSRL-5 is safer than CSRL \(Alg\. 1\) on (\d+) of", b)[1])
+    assert changed != block and count(changed) == count(block) - was_safer
+
+
+def test_the_table1_block_shows_a_grid_in_progress(tmp_path):
+    """With part of a grid's records, each cell says which seeds it has, and the claims count only the task-seeds
+    whose five runs are all there."""
+    runs = [experiments.read_record(p) for p in sorted((ROOT / "results" / "records").glob("ball-run-*.json"))]
+    runs = [r for r in runs if r.cfg.delta == 0.05 and r.cfg.budget in (None, 0.05)]
+    assert len(runs) == 15  # ball-run's five settings on seeds 0-2
+    part = [r for r in runs if not (r.cfg.seed == 2 and experiments.setting_name(r.cfg) == "PSRL")]
+    block = experiments.readme_table1(part)
+    assert "(seeds 0, 1 only)" in block and "over the 2 task-seeds** whose five runs have records so far (of 18" in block
+    assert "Unconstrained RL is the highest in return on 2 of 2." in block
