@@ -430,14 +430,22 @@ def readme_frontier(runs: list[Run], env: str, N: int = 5) -> str:
 GENERATED = re.compile(r"(<!-- (table1|frontier of \S+|seeds) from (\S+): [^\n]*-->\n)(.*?)(<!-- /(?:table1|frontier|seeds) -->)", re.S)
 
 
+def braces(pattern: str) -> list[str]:
+    """A glob with `{a,b}` alternatives as the globs it stands for, in the order written (as the shell expands it)."""
+    m = re.search(r"\{([^{}]*)\}", pattern)
+    return [pattern] if not m else [q for alt in m[1].split(",") for q in braces(pattern[:m.start()] + alt + pattern[m.end():])]
+
+
 def generated_blocks(text: str, root: Path) -> str:
     """`text` (a Markdown file) with each generated block remade from the records its marker names, relative to
     `root`: `<!-- table1 from FOLDER: ... -->` (`readme_table1`), `<!-- frontier of TASK from FOLDER: ... -->`
-    (`readme_frontier`) and `<!-- seeds from GLOB: ... -->` (`seeds_table`, what `gspd.py plot` prints), each
+    (`readme_frontier`) and `<!-- seeds from GLOB: ... -->` (`seeds_table`, what `gspd.py plot` prints, its settings in
+    the order of GLOB's `{a,b}` alternatives), each
     closed by its `<!-- /kind -->`. `make docs` writes them; tests/test_readme.py fails when a file differs."""
     def remade(m: re.Match) -> str:
         kind, source = m[2], m[3]
-        paths = sorted(root.glob(source)) if kind == "seeds" else sorted((root / source).glob("*.json"))
+        paths = (list(dict.fromkeys(p for pattern in braces(source) for p in sorted(root.glob(pattern)))) if kind == "seeds"
+                 else sorted((root / source).glob("*.json")))
         runs = [read_record(p) for p in paths]
         if kind == "seeds":
             body = seeds_table(runs) if runs else "No records yet.\n"

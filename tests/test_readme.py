@@ -54,3 +54,8 @@ def test_the_table1_block_shows_a_grid_in_progress(tmp_path):
     block = experiments.readme_table1(part)
     assert "(seeds 0, 1 only)" in block and "over the 2 task-seeds** whose five runs have records so far (of 18" in block
     assert "Unconstrained RL is the highest in return on 2 of 2." in block
+
+
+def test_braces_expand_in_the_order_written():
+    assert experiments.braces("r/{a,b}-x-{1,2}.json") == ["r/a-x-1.json", "r/a-x-2.json", "r/b-x-1.json", "r/b-x-2.json"]
+    assert experiments.braces("r/*.json") == ["r/*.json"]
