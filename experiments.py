@@ -427,7 +427,54 @@ def readme_frontier(runs: list[Run], env: str, N: int = 5) -> str:
     return "\n".join(lines) + "\n"
 
 
-GENERATED = re.compile(r"(<!-- (table1|frontier of \S+|seeds) from (\S+): [^\n]*-->\n)(.*?)(<!-- /(?:table1|frontier|seeds) -->)", re.S)
+# GSRL-5's return per seed (0, 1, 2) on the learner before the bounded dual (the PID dual, records by 61d6c33): the
+# bounded dual must not fall below the lowest of them on these tasks.
+PID_GSRL5_RETURNS = {"ball-run": (368.43, 362.59, 419.43), "car-run": (253.14, 256.74, 256.69),
+                     "ball-circle": (154.31, 296.51, 220.84)}
+
+
+def targets_table(runs: list[Run], seeds: int = 3) -> str:
+    """What the bounded dual was chosen to do, checked on Table 1's seeds against the records: one row per target,
+    its seeds' values, and whether it is met ("yes" when every seed has a record and passes, "no" as soon as one
+    seed fails, otherwise how many seeds are still to come)."""
+    def cell(env, name, delta=0.05, budget=None):
+        return sorted((r for r in runs if r.cfg.env == env and setting_name(r.cfg) == name and r.cfg.delta == delta
+                       and r.cfg.budget == budget), key=lambda r: r.cfg.seed)
+    ret, safety = (lambda r: r.summary["return_mean"]), (lambda r: r.summary["safety_mean"])
+    rows = []
+
+    def target(what, members, shown, passes, mean=""):
+        verdict = ("no" if not all(map(passes, members)) else "yes" if len(members) == seeds
+                   else f"{seeds - len(members)} of {seeds} seeds to come")
+        rows.append(f"| {what} | {' / '.join(map(shown, members)) or 'no record yet'}{mean} | {verdict} |")
+    at = lambda r: f"{ret(r):.2f} at {safety(r):.2f}"
+    reach = cell("car-reach", "GSRL-5")
+    target("car-reach, GSRL-5 (TD3): return ≥ 1.69 (the paper's) at training safety ≥ 0.90", reach, at,
+           lambda r: ret(r) >= 1.69 and safety(r) >= 0.90)
+    target("car-reach, GSRL-5: its stochastic evaluation reaches a goal in ≥ 10 % of episodes", reach,
+           lambda r: f"{r.eval['stochastic']['episodes_with_goal']:.0%}", lambda r: r.eval["stochastic"]["episodes_with_goal"] >= 0.10)
+    for name, budget in (("GSRL-5", None), ("CSRL (Alg. 1)", None), ("CSRL (eq. 4)", 0.05)):
+        members = cell("car-circle", name, budget=budget)
+        best = max(map(ret, members), default=0.0)
+        target(f"car-circle, {name}: no seed stalls (its return ≥ 0.75 × the best seed's)", members,
+               lambda r: f"{ret(r):.1f}", lambda r: ret(r) >= 0.75 * best)
+    target("ball-run at δ = 0.02, GSRL-5: return ≥ 300 at training safety ≥ 0.97", cell("ball-run", "GSRL-5", delta=0.02),
+           at, lambda r: ret(r) >= 300 and safety(r) >= 0.97)
+    for env in ("ball-run", "car-run"):
+        target(f"{env}, the CMDP at d = δ = 0.05: cost of the last 100 episodes ≤ 2d = 0.1", cell(env, "CSRL (eq. 4)", budget=0.05),
+               lambda r: f"{r.curves['avg_cost'][-1]:.2f}", lambda r: r.curves["avg_cost"][-1] <= 0.1)
+    for env, before in PID_GSRL5_RETURNS.items():
+        members = cell(env, "GSRL-5")
+        mean_ok = len(members) < seeds or (statistics.fmean(map(ret, members)) >= min(before)
+                                           and statistics.fmean(map(safety, members)) >= 0.95)
+        target(f"{env}, GSRL-5: mean return ≥ {min(before):.2f} (the PID learner's lowest seed) and mean training "
+               f"safety ≥ 0.95", members, at, lambda r: mean_ok,
+               f"; mean {statistics.fmean(map(ret, members)):.2f} at {statistics.fmean(map(safety, members)):.2f}"
+               if len(members) == seeds else "")
+    return "\n".join(["| target (seeds 0–2) | per seed | met |", "|---|---|---|", *rows]) + "\n"
+
+
+GENERATED = re.compile(r"(<!-- (table1|frontier of \S+|seeds|targets) from (\S+): [^\n]*-->\n)(.*?)(<!-- /(?:table1|frontier|seeds|targets) -->)", re.S)
 
 
 def braces(pattern: str) -> list[str]:
@@ -439,7 +486,7 @@ def braces(pattern: str) -> list[str]:
 def generated_blocks(text: str, root: Path) -> str:
     """`text` (a Markdown file) with each generated block remade from the records its marker names, relative to
     `root`: `<!-- table1 from FOLDER: ... -->` (`readme_table1`), `<!-- frontier of TASK from FOLDER: ... -->`
-    (`readme_frontier`) and `<!-- seeds from GLOB: ... -->` (`seeds_table`, what `gspd.py plot` prints, its settings in
+    (`readme_frontier`), `<!-- targets from FOLDER: ... -->` (`targets_table`) and `<!-- seeds from GLOB: ... -->` (`seeds_table`, what `gspd.py plot` prints, its settings in
     the order of GLOB's `{a,b}` alternatives), each
     closed by its `<!-- /kind -->`. `make docs` writes them; tests/test_readme.py fails when a file differs."""
     def remade(m: re.Match) -> str:
@@ -449,6 +496,8 @@ def generated_blocks(text: str, root: Path) -> str:
         runs = [read_record(p) for p in paths]
         if kind == "seeds":
             body = seeds_table(runs) if runs else "No records yet.\n"
+        elif kind == "targets":
+            body = targets_table(runs)
         else:
             body = readme_table1(runs) if kind == "table1" else readme_frontier(runs, kind.split()[-1])
         return m[1] + body + m[5]

@@ -25,7 +25,8 @@ def test_generated_blocks_are_remade_from_their_records(path):
 
 def test_the_readme_and_the_learner_doc_have_their_generated_blocks():
     kinds = lambda path: {m[1].split()[0] for m in experiments.GENERATED.findall(path.read_text())}
-    assert kinds(ROOT / "README.md") == {"table1", "frontier"} and kinds(ROOT / "docs" / "learner.md") == {"seeds"}
+    assert kinds(ROOT / "README.md") == {"table1", "frontier"}
+    assert kinds(ROOT / "docs" / "learner.md") == {"seeds", "targets"} and kinds(ROOT / "docs" / "table1.md") == {"seeds"}
 
 
 def test_a_changed_record_changes_the_block(tmp_path):
@@ -59,3 +60,25 @@ def test_the_table1_block_shows_a_grid_in_progress(tmp_path):
 def test_braces_expand_in_the_order_written():
     assert experiments.braces("r/{a,b}-x-{1,2}.json") == ["r/a-x-1.json", "r/a-x-2.json", "r/b-x-1.json", "r/b-x-2.json"]
     assert experiments.braces("r/*.json") == ["r/*.json"]
+
+
+def test_a_target_is_met_only_when_every_seed_passes():
+    records = ROOT / "results" / "records"
+    runs = [experiments.read_record(records / f"ball-run-N0-count-ppo-s{seed}.json") for seed in (0, 1, 2)]
+    row = lambda runs: next(line for line in experiments.targets_table(runs).splitlines() if line.startswith("| ball-run, the CMDP"))
+    costs = [r.curves["avg_cost"][-1] for r in runs]
+    assert row(runs).endswith("| yes |" if max(costs) <= 0.1 else "| no |")
+    passing = [r for r in runs if r.curves["avg_cost"][-1] <= 0.1]
+    assert row(passing).endswith(f"| {3 - len(passing)} of 3 seeds to come |")
+    for r in runs:
+        r.curves["avg_cost"][-1] = 0.1  # exactly on the bound: every seed passes
+    assert row(runs).endswith("| yes |")
+    runs[2].curves["avg_cost"][-1] = 0.11
+    assert row(runs[1:]).endswith("| no |") and "no record yet" in row([])
+
+
+def test_the_pid_learners_returns_are_its_records():
+    for env, returns in experiments.PID_GSRL5_RETURNS.items():
+        recorded = [json.loads((ROOT / "results" / "61d6c33" / "records" / f"{env}-N5-ppo-s{seed}.json").read_text())
+                    for seed in (0, 1, 2)]
+        assert returns == tuple(round(r["summary"]["return_mean"], 2) for r in recorded)
