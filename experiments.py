@@ -395,13 +395,26 @@ def readme_frontier(runs: list[Run], env: str, N: int = 5) -> str:
             by.setdefault((method, r.cfg.delta), []).append(r)
         elif method == cmdp:
             by.setdefault((cmdp, r.cfg.budget), []).append(r)
-    deltas = sorted({x for m, x in by if m != cmdp}, reverse=True)
-    budgets = sorted({x for m, x in by if m == cmdp}, reverse=True)
-    cell = lambda members: (f"{mean_std([r.summary['return_mean'] for r in members])} at "
-                            f"{mean_std([r.summary['safety_mean'] for r in members])}")
+    grid = {p.name: p.default for p in gspd.frontier_cmd.params}  # the targets and seeds `gspd.py frontier` runs
+    deltas, budgets = (sorted(map(float, grid[k].split(",")), reverse=True) for k in ("deltas", "budgets"))
+    seeds = [int(x) for x in grid["seeds"].split(",")]
+    by = {k: [r for r in members if r.cfg.seed in seeds] for k, members in by.items() if k[1] in (deltas if k[0] != cmdp else budgets)}
+
+    def cell(members):
+        if not members:
+            return "no record yet"
+        have = sorted(r.cfg.seed for r in members)
+        return (f"{mean_std([r.summary['return_mean'] for r in members])} at {mean_std([r.summary['safety_mean'] for r in members])}"
+                + (f" (seed{'s' * (len(have) > 1)} {', '.join(map(str, have))} only)" if len(have) < len(seeds) else ""))
     lines = [f"| target | {gsrl} | {csrl} | | {cmdp} |", "|---|---|---|---|---|"]
     for delta, d in zip(deltas, budgets):
-        lines.append(f"| δ = {delta:g} | {cell(by[gsrl, delta])} | {cell(by[csrl, delta])} | d = {d:g} | {cell(by[cmdp, d])} |")
+        lines.append(f"| δ = {delta:g} | {cell(by.get((gsrl, delta), []))} | {cell(by.get((csrl, delta), []))} | d = {d:g} "
+                     f"| {cell(by.get((cmdp, d), []))} |")
+    total, have = 3 * len(deltas) * len(seeds), sum(map(len, by.values()))
+    if have < total:
+        return "\n".join(lines + ["", f"{have} of the frontier's {total} runs have records so far; the rest of this block (which "
+                                       "method is safer at each target, the CMDP's costs, where the curves lie, the evaluations) "
+                                       "is drawn when all of them have."]) + "\n"
     safest = [max(((m, x) for m, x in by if m != cmdp and x == delta),
                   key=lambda k: statistics.fmean(r.summary["safety_mean"] for r in by[k]))[0] for delta in deltas]
     lines += ["", f"In the mean over seeds, the safer of {gsrl} and {csrl} at δ = "
