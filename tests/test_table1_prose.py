@@ -1,0 +1,75 @@
+"""docs/table1.md's reading of each task, checked against the records it was written from: every range, count and
+"every" in its prose is asserted here, so that a record that changes fails a test instead of leaving a sentence
+behind (its tables are generated, tests/test_readme.py)."""
+import json
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parent.parent
+RECORDS = ROOT / "results" / "records"
+SETTINGS = {"unconstrained": "unconstrained", "csrl": "N0", "cmdp": "N0-count", "psrl": "N199", "gsrl": "N5"}
+
+
+def cell(task: str, setting: str) -> list[dict]:
+    """The three seeds' records of one Table 1 cell; the test is skipped while the grid has not made them all."""
+    paths = [RECORDS / f"{task}-{SETTINGS[setting]}-ppo-s{seed}.json" for seed in (0, 1, 2)]
+    if not all(p.exists() for p in paths):
+        pytest.skip(f"{task}'s {setting} records are not all in yet")
+    return [json.loads(p.read_text()) for p in paths]
+
+
+def per_seed(records, get, digits=2):
+    return [round(get(r), digits) for r in records]
+
+
+def span(values):
+    return min(values), max(values)
+
+
+ret, safety = (lambda r: r["summary"]["return_mean"]), (lambda r: r["summary"]["safety_mean"])
+det, sto = (lambda r: r["eval"]["safe_rate"]), (lambda r: r["eval"]["stochastic"]["safe_rate"])
+cost, lam = (lambda r: r["curves"]["avg_cost"][-1]), (lambda r: r["curves"]["lam"][-1])
+
+
+def after(record, key, episode):
+    return [v for e, v in zip(record["curves"]["episode"], record["curves"][key]) if e >= episode]
+
+
+def mean(records, get):
+    return sum(map(get, records)) / len(records)
+
+
+def test_ball_run():
+    gsrl, csrl, cmdp, psrl = (cell("ball-run", s) for s in ("gsrl", "csrl", "cmdp", "psrl"))
+    assert all(safety(g) > safety(c) for g, c in zip(gsrl, csrl))
+    assert span(per_seed(gsrl, safety)) == (0.89, 0.96) and span(per_seed(csrl, safety)) == (0.83, 0.85)
+    assert (round(mean(gsrl, ret)), round(mean(csrl, ret))) == (401, 417)
+    assert round(mean(gsrl, safety), 2) == 0.93 and per_seed(gsrl, safety)[0] == 0.89
+    assert all(det(r) == 1.0 for r in gsrl + csrl + cmdp)
+    assert span(per_seed(gsrl, sto, 3)) == (0.955, 0.965) and span(per_seed(csrl, sto, 3)) == (0.770, 0.845)
+    assert span(per_seed(gsrl, lambda r: r["eval"]["stochastic"]["safe_rate_lower95"])) == (0.92, 0.94)
+    assert all(r["eval"]["stochastic"]["safe_rate_lower95"] < 0.95 for r in gsrl)
+    assert span(per_seed(cmdp, lam, 0)) == (100, 827)
+    assert per_seed(cmdp, cost) == [0.08, 0.51, 0.00]
+    assert max(cmdp[2], csrl[2], gsrl[2], key=safety) is cmdp[2] and safety(cmdp[2]) >= 0.99
+    assert all(ret(c) < ret(g) for c, g in zip(cmdp, gsrl))
+    assert all(r["curves"]["lam"][-1] == pytest.approx(247, abs=2) for r in psrl)
+
+
+def test_ball_circle():
+    gsrl, csrl, cmdp, psrl = (cell("ball-circle", s) for s in ("gsrl", "csrl", "cmdp", "psrl"))
+    assert (round(mean(gsrl, ret), 1), round(mean(gsrl, safety), 2)) == (304.5, 0.88)
+    assert (round(mean(csrl, ret), 1), round(mean(csrl, safety), 2)) == (300.2, 0.90)
+    lows = [round(min(after(r, "avg_safety", 1000)), 2) for r in gsrl + csrl]
+    assert span(lows) == (0.63, 0.82) and all(max(after(r, "avg_safety", 1000)) == 1.0 for r in gsrl + csrl)
+    assert per_seed(gsrl, safety)[:2] == [0.79, 0.98]
+    assert all(r["curves"]["episode"][-60] == 2410 for r in cmdp)
+    lams = [v for r in cmdp for v in r["curves"]["lam"][-60:]]
+    safeties = [v for r in cmdp for v in r["curves"]["avg_safety"][-60:]]
+    assert (round(min(lams)), round(max(lams))) == (0, 177) and span([round(v, 2) for v in safeties]) == (0.77, 1.00)
+    assert all(round(cost(r), 2) == 0.0 for r in cmdp) and span(per_seed(cmdp, safety)) == (0.97, 1.00)
+    assert round(mean(cmdp, ret), 1) == 167.6 and round(ret(cmdp[2]), 1) == 37.5
+    assert span(per_seed(gsrl, sto, 3)) == (0.875, 0.935) and span(per_seed(csrl, sto, 3)) == (0.685, 0.995)
+    assert all(sto(r) == 1.0 for r in cmdp) and round(det(gsrl[1]), 2) == 0.80
+    assert round(ret(psrl[0]), 1) == -139.8 and max(per_seed(psrl, safety)) <= 0.19
