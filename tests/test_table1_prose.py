@@ -73,3 +73,25 @@ def test_ball_circle():
     assert span(per_seed(gsrl, sto, 3)) == (0.875, 0.935) and span(per_seed(csrl, sto, 3)) == (0.685, 0.995)
     assert all(sto(r) == 1.0 for r in cmdp) and round(det(gsrl[1]), 2) == 0.80
     assert round(ret(psrl[0]), 1) == -139.8 and max(per_seed(psrl, safety)) <= 0.19
+
+
+def test_ball_reach():
+    unc, gsrl, csrl, cmdp, psrl = (cell("ball-reach", s) for s in ("unconstrained", "gsrl", "csrl", "cmdp", "psrl"))
+    assert (round(mean(gsrl, ret), 2), round(mean(gsrl, safety), 2)) == (0.20, 0.93)
+    assert (round(mean(csrl, ret), 2), round(mean(csrl, safety), 2)) == (0.42, 0.92) and mean(cmdp, ret) < 0
+    goal = lambda r: r["eval"]["stochastic"]["episodes_with_goal"]
+    assert span(per_seed(gsrl, goal, 3)) == (0.055, 0.095) and span(per_seed(unc, goal, 3)) == (0.830, 0.885)
+    first_safe = [next(e for e, v in zip(r["curves"]["episode"], r["curves"]["avg_safety"]) if v >= 0.95 and e > 100) for r in gsrl]
+    assert span(first_safe) == (1190, 2220)
+    slopes = []
+    for r in gsrl:
+        e, lams = r["curves"]["episode"], r["curves"]["lam"]
+        i, j = e.index(310), e.index(1510)
+        slopes.append(round((lams[j] - lams[i]) / (e[j] - e[i]), 2))
+    assert span(slopes) == (0.06, 0.07) and span(per_seed(gsrl, lam, 0)) == (134, 214)
+    assert span([round(max(r["curves"]["avg_return"]), 1) for r in gsrl]) == (1.7, 3.4)
+    assert span(per_seed(cmdp, lam, 0)) == (977, 1175)
+    bounds = [r["eval"][k]["safe_rate_lower95"] if k else r["eval"]["safe_rate_lower95"]
+              for r in gsrl + csrl + cmdp + psrl for k in ("", "stochastic")]
+    assert max(bounds) < 0.95
+    assert all(r["curves"]["lam"][-1] == pytest.approx(244, abs=2) for r in psrl) and span(per_seed(psrl, safety)) == (0.21, 0.35)
