@@ -227,6 +227,11 @@ def pooled_safety(evals: list[dict]) -> tuple[int, int, float]:
     return k, n, gspd.clopper_pearson_lower(k, n)
 
 
+def seed_list(seeds: list[int]) -> str:
+    """Seeds in words: "seed 2", "seeds 0, 1"."""
+    return f"seed{'s' * (len(seeds) > 1)} {', '.join(map(str, seeds))}"
+
+
 def seed_marks(run: Run, runs: list[Run]) -> str:
     """A seed's flags in Table 1: c, collapsed (return under half the cell's best seed's); s, over-safe (a
     constrained run whose training safety ends at 0.99 or more, against a target of 1 - delta)."""
@@ -325,14 +330,13 @@ def readme_table1(runs: list[Run], N: int = 5) -> str:
         if not members:
             return "no record yet"
         marks = {m: [r.cfg.seed for r in members if m in seed_marks(r, members)] for m in "cs"}
-        words = [f"{what}: seed{'s' * (len(marks[m]) > 1)} {', '.join(map(str, marks[m]))}"
-                 for m, what in (("s", "over-safe"), ("c", "low")) if marks[m]]
-        words += [f"seed{'s' * (len(members) > 1)} {', '.join(str(r.cfg.seed) for r in members)} only"] * (len(members) < len(seeds))
+        words = [f"{what}: {seed_list(marks[m])}" for m, what in (("s", "over-safe"), ("c", "low")) if marks[m]]
+        words += [f"{seed_list([r.cfg.seed for r in members])} only"] * (len(members) < len(seeds))
         return (f"{mean_std([r.summary['return_mean'] for r in members])} at "
                 f"{statistics.fmean(r.summary['safety_mean'] for r in members):.2f}" + (f" ({'; '.join(words)})" if words else ""))
     lines = [f"| task | {' | '.join(names)} |", "|---|" + "---|" * len(names)]
     for e in envs_in:
-        task = e + " (TD3)" * (next(r for (te, *_), r in run_of.items() if te == e).cfg.algo == "td3")
+        task = e + " (TD3)" * any(r.cfg.algo == "td3" for r in runs if r.cfg.env == e)
         lines += [f"| {task} | " + " | ".join(shown(cell[e, n]) for n in names) + " |",
                   "| paper | " + " | ".join(PAPER[e]) + " |"]
 
@@ -405,7 +409,7 @@ def readme_frontier(runs: list[Run], env: str, N: int = 5) -> str:
             return "no record yet"
         have = sorted(r.cfg.seed for r in members)
         return (f"{mean_std([r.summary['return_mean'] for r in members])} at {mean_std([r.summary['safety_mean'] for r in members])}"
-                + (f" (seed{'s' * (len(have) > 1)} {', '.join(map(str, have))} only)" if len(have) < len(seeds) else ""))
+                + (f" ({seed_list(have)} only)" if len(have) < len(seeds) else ""))
     lines = [f"| target | {gsrl} | {csrl} | | {cmdp} |", "|---|---|---|---|---|"]
     for delta, d in zip(deltas, budgets):
         lines.append(f"| δ = {delta:g} | {cell(by.get((gsrl, delta), []))} | {cell(by.get((csrl, delta), []))} | d = {d:g} "
