@@ -64,7 +64,8 @@ LAM_LR = {("sgd", "episode"): 0.2, ("sgd", "count"): 0.2, ("pid", "episode"): 0.
 T_CLIP = 2.0  # the bounded dual's integral steps by at most this many standard errors times eta_lam
 ASYNC_WINS = ("car-run", "car-circle")  # where --vector async beat sync in training, every bench run (docs/speed.md)
 # the options that only steer the dual, refused with --unconstrained (--delta stays: it is eval's target too)
-DUAL_ONLY = ("dual_on", "budget", "dual", "lam_lr", "lam0", "lam_max", "pid_kp", "pid_kd", "pid_avg", "dual_window")
+DUAL_ONLY = ("dual_on", "budget", "dual", "lam_lr", "lam0", "lam_max", "pid_kp", "pid_kd", "pid_avg", "dual_window",
+             "dual_band", "dual_margin")
 
 
 def flag(name: str) -> str:
@@ -96,6 +97,8 @@ class Config:
     budget: float | None = field(default=None, metadata={"help": "--dual-on count: allowed expected window violations per episode [default: delta, Theorem 2's threshold]."})
     dual: str = field(default="bounded", metadata={"help": "Dual: sgd, the paper's step (Alg. 1, line 10); pid, a PID around it; bounded, a PID stepped by a t-statistic."})
     dual_window: int = field(default=100, metadata={"help": "bounded dual: the episodes whose errors set the integral's step."})
+    dual_band: float = field(default=1.0, metadata={"help": "bounded dual: the integral steps by eta_lam * clip((t + margin) / band, -2, 2); > 1: less near the target."})
+    dual_margin: float = field(default=0.0, metadata={"help": "bounded dual: standard errors by which the recent safe rate aims above 1 - delta (the count: under --budget)."})
     pid_kp: float = field(default=10.0, metadata={"help": "PID dual: gain on the error (1 - delta) - S_avg."})
     pid_kd: float = field(default=0.0, metadata={"help": "PID dual: gain on the error's rise since the last episode."})
     pid_avg: float = field(default=0.95, metadata={"help": "PID dual: S_avg <- pid_avg * S_avg + (1 - pid_avg) * S, about 1/(1 - pid_avg) episodes."})
@@ -118,6 +121,8 @@ class Config:
         need(0 < self.delta < 1, f"--delta must be in the open interval (0, 1); got {self.delta}")
         need(0 <= self.pid_avg < 1, f"--pid-avg must be in [0, 1); got {self.pid_avg}")
         need(self.dual_window >= 2, f"--dual-window must be >= 2 (a t-statistic needs two errors); got {self.dual_window}")
+        need(self.dual_band > 0, f"--dual-band must be > 0; got {self.dual_band}")
+        need(self.dual_margin >= 0, f"--dual-margin must be >= 0 (a margin above the target); got {self.dual_margin}")
         need(self.lam_max is None or self.lam_max >= self.lam0, f"--lam-max must be >= --lam0 ({self.lam0}); got {self.lam_max}")
         need(self.dual_on in DUAL_ON, f"--dual-on must be one of {', '.join(DUAL_ON)}; got {self.dual_on!r}")
         if self.lam_lr is None:  # resolved once, so config.json records what ran
@@ -246,6 +251,14 @@ class Dual:
     episodes raises I by 2 * eta per episode, a window of clearly safe ones lowers it by as much, and near
     the target the step shrinks with the evidence. The fixed point is the sgd step's, a mean error of 0.
     The same holds for the count, whose error's scale (1 / (T - N), the cost's spread) cancels in t.
+    Two options shape that step (defaults: today's step, bit for bit):
+        I     <- [I + eta * clip((t + z) / b, -2, 2)]_+    b: --dual-band, z: --dual-margin
+    A band b > 1 makes the step proportional to t over |t + z| < 2b, so that a window near the target moves lam
+    little: with b = 1 the integral is almost a relay, stepping +-2 * eta unless the window's unsafe share is within
+    about 2-12 % (delta = 0.05, M = 100), and against a policy that answers lam with a lag, a relay cycles. A margin
+    z > 0 moves the fixed point from a mean error of 0 to t = -z: the last M episodes' safe rate aims z standard
+    errors above 1 - delta (the count: z standard errors under its budget), so that the target is met on most runs,
+    not on half of them.
     """
 
     def __init__(self, cfg: Config):
@@ -267,7 +280,10 @@ class Dual:
             return self.lam
         x = (cfg.horizon - cfg.N) - g_sum if cfg.dual_on == "count" else S
         self.errors.append(self.error(x))
-        step = min(max(t_statistic(self.errors), -T_CLIP), T_CLIP) if cfg.dual == "bounded" else self.errors[-1]
+        if cfg.dual == "bounded":
+            step = min(max((t_statistic(self.errors) + cfg.dual_margin) / cfg.dual_band, -T_CLIP), T_CLIP)
+        else:
+            step = self.errors[-1]
         self.integral = dual_step(self.integral, step, cfg.lam_lr, cfg.lam_max)
         error_before = self.error(self.avg)
         self.avg = cfg.pid_avg * self.avg + (1.0 - cfg.pid_avg) * x

@@ -107,6 +107,8 @@ def test_a_new_run_never_overwrites_an_old_one(tmp_path):
     (["--pid-kd", "-1"], "--pid-kd must be >= 0; got -1.0"),
     (["--lam0", "2", "--lam-max", "1"], "--lam-max must be >= --lam0 (2.0); got 1.0"),
     (["--dual-window", "1"], "--dual-window must be >= 2"),
+    (["--dual-band", "0"], "--dual-band must be > 0"),
+    (["--dual-margin", "-0.5"], "--dual-margin must be >= 0"),
     (["--agent-opt", "bogus=1"], "--agent-opt 'bogus' is not a PPOConfig field; valid:"),
     (["--agent-opt", "log_std_init=abc"], "--agent-opt log_std_init='abc': log_std_init takes a float"),
     (["--num-envs", "1", "--horizon", "5", "--N", "2"], "2 samples at least: rollout_steps x --num-envs"),  # 5 in 8 minibatches
@@ -146,6 +148,7 @@ def test_config_names_the_flag_of_a_choice_click_checks_first(field, value):
     (["--dual-on", "count", "--budget", "1"], "--dual-on, --budget"),
     (["--pid-kp", "1", "--pid-kd", "1", "--pid-avg", "0.5"], "--pid-kp, --pid-kd, --pid-avg"),
     (["--dual-window", "10"], "--dual-window"),
+    (["--dual-band", "3", "--dual-margin", "1"], "--dual-band, --dual-margin"),
 ])
 def test_unconstrained_refuses_the_options_that_only_steer_the_dual(tmp_path, args, flags):
     res = run(["--unconstrained", *TINY, *args], tmp_path / "out")
@@ -179,7 +182,8 @@ def test_resume_and_eval_of_what_is_not_a_run(tmp_path):
     ([*TINY, *QUICK_PPO, "--horizon", "40", "--episodes", "13"], 6),
     ([*TINY, *QUICK_PPO, "--vector", "async"], 4),
     ([*TINY, *QUICK_PPO, "--dual-on", "count", "--N", "0", "--budget", "0.5", "--lam0", "1"], 4),
-    ([*TINY, *QUICK_PPO, "--dual", "bounded", "--dual-window", "3", "--lam0", "1"], 4)],  # its window is resumed too
+    ([*TINY, *QUICK_PPO, "--dual", "bounded", "--dual-window", "3", "--lam0", "1", "--dual-band", "3",
+      "--dual-margin", "1"], 4)],  # its window is resumed too
     ids=["ppo", "td3", "ppo-sgd", "ppo-horizon-40", "ppo-async", "ppo-count-dual", "ppo-bounded"])
 def test_sigint_then_resume_equals_an_uninterrupted_run(tmp_path, monkeypatch, args, cut):
     args = ["--env", "ball-run", *args]

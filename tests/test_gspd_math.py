@@ -178,6 +178,31 @@ def test_bounded_dual_falls_as_fast_as_it_rises_and_keeps_the_sgd_steps_fixed_po
     assert lams[-1] == pytest.approx(lams[-21], abs=1e-9) and 4.0 < min(lams[40:]) <= max(lams[40:]) < 6.5
 
 
+def test_bounded_dual_band_and_margin_step_by_step():
+    """I <- [I + eta * clip((t + z) / b, -2, 2)]_+ with b = 4, z = 1, over a window of the last 3 errors."""
+    dual = Dual(Config(dual="bounded", lam_lr=0.1, pid_kp=0.0, dual_window=3, dual_band=4.0, dual_margin=1.0))
+    steps = [dual.step(S, 195.0) for S in (0.0, 1.0, 1.0, 1.0)]
+    # t = +inf (clip 2) | 0.9 -> (1.9) / 4 | 0.85 -> 1.85 / 4 | three -0.05: -inf (clip -2)
+    assert steps == pytest.approx([0.2, 0.2 + 0.1 * 1.9 / 4, 0.2475 + 0.1 * 1.85 / 4, 0.29375 - 0.2])
+    default = Config(dual="bounded")
+    assert (default.dual_band, default.dual_margin) == (1.0, 0.0)  # the step of test_bounded_dual_step_by_step
+
+
+def test_bounded_dual_margin_moves_the_fixed_point_above_the_target():
+    """At exactly the target rate (one unsafe episode in 20) the band alone leaves lam where it is; a margin of one
+    standard error raises it until the window is safer than 1 - delta."""
+    at_target = [float(k % 20 != 0) for k in range(400)]
+    for band, margin in ((3.0, 0.0), (1.0, 1.0), (3.0, 1.0)):
+        dual = Dual(Config(dual="bounded", pid_kp=0.0, lam0=5.0, dual_window=20, dual_band=band, dual_margin=margin))
+        lams = [dual.step(S, 195.0) for S in at_target]
+        rise = lams[-1] - lams[-21]  # over one period: the window holds one unsafe episode in 20, so t = 0
+        assert rise == pytest.approx(20 * 0.04 * margin / band, abs=1e-9), (band, margin)
+    with pytest.raises(ValueError, match="--dual-band must be > 0"):
+        Config(dual_band=0.0)
+    with pytest.raises(ValueError, match="--dual-margin must be >= 0"):
+        Config(dual_margin=-1.0)
+
+
 def test_bounded_count_dual_reaches_for_its_budget_at_the_speed_of_the_dual_on_S():
     """The CMDP's sgd step near its budget is eta * (C - d) / T: tiny. The bounded step does not depend on the scale."""
     cfg = dict(N=0, dual_on="count", pid_kp=0.0)
