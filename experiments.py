@@ -451,9 +451,9 @@ PID_GSRL5_RETURNS = {"ball-run": (368.43, 362.59, 419.43), "car-run": (253.14, 2
 
 
 def targets_table(runs: list[Run], seeds: int = 3) -> str:
-    """What the bounded dual was chosen to do, checked on Table 1's seeds against the records: one row per target,
-    its seeds' values, and whether it is met ("yes" when every seed has a record and passes, "no" as soon as one
-    seed fails, otherwise how many seeds are still to come)."""
+    """What the dual was chosen to do, checked against the records of one learner, on Table 1's seeds or the tuning
+    seeds: one row per target, its seeds' values, and whether it is met ("yes" when every seed has a record and
+    passes, "no" as soon as one seed fails, otherwise how many seeds are still to come, or "no record")."""
     def cell(env, name, delta=0.05, budget=None):
         return sorted((r for r in runs if r.cfg.env == env and setting_name(r.cfg) == name and r.cfg.delta == delta
                        and r.cfg.budget == budget), key=lambda r: r.cfg.seed)
@@ -461,8 +461,8 @@ def targets_table(runs: list[Run], seeds: int = 3) -> str:
     rows = []
 
     def target(what, members, shown, passes, mean=""):
-        verdict = ("no" if not all(map(passes, members)) else "yes" if len(members) == seeds
-                   else f"{seeds - len(members)} of {seeds} seeds to come")
+        verdict = ("no record" if not members else "no" if not all(map(passes, members)) else "yes"
+                   if len(members) == seeds else f"{seeds - len(members)} of {seeds} seeds to come")
         rows.append(f"| {what} | {' / '.join(map(shown, members)) or 'no record yet'}{mean} | {verdict} |")
     at = lambda r: f"{ret(r):.2f} at {safety(r):.2f}"
     reach = cell("car-reach", "GSRL-5")
@@ -488,7 +488,9 @@ def targets_table(runs: list[Run], seeds: int = 3) -> str:
                f"safety ≥ 0.95", members, at, lambda r: mean_ok,
                f"; mean {statistics.fmean(map(ret, members)):.2f} at {statistics.fmean(map(safety, members)):.2f}"
                if len(members) == seeds else "")
-    return "\n".join(["| target (seeds 0–2) | per seed | met |", "|---|---|---|", *rows]) + "\n"
+    seen = sorted({r.cfg.seed for r in runs})
+    span = f" (seeds {seen[0]}–{seen[-1]})" if len(seen) > 1 else f" ({seed_list(seen)})" if seen else ""
+    return "\n".join([f"| target{span} | per seed | met |", "|---|---|---|", *rows]) + "\n"
 
 
 GENERATED = re.compile(r"(<!-- (table1|frontier of \S+|seeds|targets) from (\S+): [^\n]*-->\n)(.*?)(<!-- /(?:table1|frontier|seeds|targets) -->)", re.S)
@@ -503,18 +505,19 @@ def braces(pattern: str) -> list[str]:
 def generated_blocks(text: str, root: Path) -> str:
     """`text` (a Markdown file) with each generated block remade from the records its marker names, relative to
     `root`: `<!-- table1 from FOLDER: ... -->` (`readme_table1`), `<!-- frontier of TASK from FOLDER: ... -->`
-    (`readme_frontier`), `<!-- targets from FOLDER: ... -->` (`targets_table`) and `<!-- seeds from GLOB: ... -->` (`seeds_table`, what `gspd.py plot` prints, its settings in
+    (`readme_frontier`), `<!-- targets from FOLDER: ... -->` (`targets_table`, over the records at their
+    dual's default step; FOLDER may be `{a,b}` folders) and `<!-- seeds from GLOB: ... -->` (`seeds_table`, what `gspd.py plot` prints, its settings in
     the order of GLOB's `{a,b}` alternatives), each
     closed by its `<!-- /kind -->`. `make docs` writes them; tests/test_readme.py fails when a file differs."""
     def remade(m: re.Match) -> str:
         kind, source = m[2], m[3]
         paths = (list(dict.fromkeys(p for pattern in braces(source) for p in sorted(root.glob(pattern)))) if kind == "seeds"
-                 else sorted((root / source).glob("*.json")))
+                 else [p for folder in braces(source) for p in sorted((root / folder).glob("*.json"))])
         runs = [read_record(p) for p in paths]
         if kind == "seeds":
             body = seeds_table(runs) if runs else "No records yet.\n"
-        elif kind == "targets":
-            body = targets_table(runs)
+        elif kind == "targets":  # a learner's runs: a study's folders also hold other steps of the dual
+            body = targets_table([r for r in runs if r.cfg.lam_lr == gspd.LAM_LR[r.cfg.dual, r.cfg.dual_on]])
         else:
             body = readme_table1(runs) if kind == "table1" else readme_frontier(runs, kind.split()[-1])
         return m[1] + body + m[5]

@@ -74,7 +74,7 @@ def test_a_target_is_met_only_when_every_seed_passes():
         r.curves["avg_cost"][-1] = 0.1  # exactly on the bound: every seed passes
     assert row(runs).endswith("| yes |")
     runs[2].curves["avg_cost"][-1] = 0.11
-    assert row(runs[1:]).endswith("| no |") and "no record yet" in row([])
+    assert row(runs[1:]).endswith("| no |") and row([]).endswith("| no record yet | no record |")
 
 
 def test_the_pid_learners_returns_are_its_records():
