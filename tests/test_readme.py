@@ -82,3 +82,17 @@ def test_the_pid_learners_returns_are_its_records():
         recorded = [json.loads((ROOT / "results" / "61d6c33" / "records" / f"{env}-N5-ppo-s{seed}.json").read_text())
                     for seed in (0, 1, 2)]
         assert returns == tuple(round(r["summary"]["return_mean"], 2) for r in recorded)
+
+
+def test_the_car_reach_diagnostic_reads_its_records():
+    """docs/learner.md's car-reach run at delta = 0.1: lam's peak, its end, and both runs' statistics, as written."""
+    tuning = ROOT / "results" / "tuning" / "band4-margin0"
+    loose, tight = (experiments.read_record(tuning / f"car-reach-N5{d}-td3-s10.json") for d in ("-delta0.1", ""))
+    lam, episode = loose.curves["lam"], loose.curves["episode"]
+    peak = max(range(len(lam)), key=lam.__getitem__)
+    assert (round(lam[peak], 1), episode[peak], round(lam[-1], 1)) == (33.2, 1060, 5.8)
+    at = lambda r: (round(r.summary["return_mean"], 2), round(r.summary["safety_mean"], 2))
+    assert at(loose) == (1.63, 0.85) and at(tight) == (0.78, 0.97)
+    text = " ".join((ROOT / "docs" / "learner.md").read_text().split())
+    assert "peaks at 33.2 (episode 1060), and comes back down, to 5.8 at the end; the run ends at 1.63 at 0.85" in text
+    assert "At δ = 0.05 the same seed ends at 0.78 at 0.97" in text
