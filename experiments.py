@@ -614,9 +614,6 @@ def setting_name(cfg: gspd.Config) -> str:
     return "CSRL (Alg. 1)" if cfg.N == 0 else "PSRL" if cfg.N == cfg.horizon - 1 else f"GSRL-{cfg.N}"
 
 
-BOUNDED_ONLY = ("dual_window", "dual_band", "dual_margin")  # what only the bounded dual reads
-
-
 def group_runs(runs: list[Run]) -> list[tuple[str, list[Run]]]:
     """Runs as settings: runs that differ only in seed are one. Each setting comes with a label naming it, what
     else tells it apart from the others, and its seed count; in order of first appearance."""
@@ -633,7 +630,7 @@ def group_runs(runs: list[Run]) -> list[tuple[str, list[Run]]]:
                           + [f"{k}={getattr(cfg, k)}" for k in sorted(varying - {"env", "N", "unconstrained", "dual_on", "agent", "algo"})
                              if getattr(cfg, k) is not None  # a budget is the count dual's only
                              and not (cfg.unconstrained and k in gspd.DUAL_ONLY)  # and no dual steps plain RL
-                             and not (cfg.dual != "bounded" and k in BOUNDED_ONLY)]
+                             and not (cfg.dual != "bounded" and k in gspd.BOUNDED_ONLY)]
                           + [f"{seeds} seed{'s' * (seeds > 1)}"])
         labelled.append((label, members))
     return labelled

@@ -66,6 +66,7 @@ ASYNC_WINS = ("car-run", "car-circle")  # where --vector async beat sync in trai
 # the options that only steer the dual, refused with --unconstrained (--delta stays: it is eval's target too)
 DUAL_ONLY = ("dual_on", "budget", "dual", "lam_lr", "lam0", "lam_max", "pid_kp", "pid_kd", "pid_avg", "dual_window",
              "dual_band", "dual_margin")
+BOUNDED_ONLY = ("dual_window", "dual_band", "dual_margin")  # the options only --dual bounded reads
 
 
 def flag(name: str) -> str:
