@@ -486,7 +486,7 @@ def targets_table(runs: list[Run], seeds: int = 3) -> str:
                                            and statistics.fmean(map(safety, members)) >= 0.95)
         target(f"{env}, GSRL-5: mean return ≥ {min(before):.2f} (the PID learner's lowest seed) and mean training "
                f"safety ≥ 0.95", members, at, lambda r: mean_ok,
-               f"; mean {statistics.fmean(map(ret, members)):.2f} at {statistics.fmean(map(safety, members)):.2f}"
+               f"; mean {statistics.fmean(map(ret, members)):.2f} at {statistics.fmean(map(safety, members)):.3f}"
                if len(members) == seeds else "")
     seen = sorted({r.cfg.seed for r in runs})
     span = f" (seeds {seen[0]}–{seen[-1]})" if len(seen) > 1 else f" ({seed_list(seen)})" if seen else ""
