@@ -514,8 +514,10 @@ def generated_blocks(text: str, root: Path) -> str:
         paths = (list(dict.fromkeys(p for pattern in braces(source) for p in sorted(root.glob(pattern)))) if kind == "seeds"
                  else [p for folder in braces(source) for p in sorted((root / folder).glob("*.json"))])
         runs = [read_record(p) for p in paths]
-        if kind == "seeds":
-            body = seeds_table(runs) if runs else "No records yet.\n"
+        if not runs and kind != "targets":
+            body = "No records yet.\n"
+        elif kind == "seeds":
+            body = seeds_table(runs)
         elif kind == "targets":  # a learner's runs: a study's folders also hold other steps of the dual
             body = targets_table([r for r in runs if r.cfg.lam_lr == gspd.LAM_LR[r.cfg.dual, r.cfg.dual_on]])
         else:

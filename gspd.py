@@ -67,6 +67,8 @@ ASYNC_WINS = ("car-run", "car-circle")  # where --vector async beat sync in trai
 DUAL_ONLY = ("dual_on", "budget", "dual", "lam_lr", "lam0", "lam_max", "pid_kp", "pid_kd", "pid_avg", "dual_window",
              "dual_band", "dual_margin")
 BOUNDED_ONLY = ("dual_window", "dual_band", "dual_margin")  # the options only --dual bounded reads
+# what a saved config made before a field existed meant by it, where that is not the field's default today
+WITHOUT_FIELD = {"dual_band": 1.0}  # the bounded dual's band came after its first records, at b = 1
 
 
 def flag(name: str) -> str:
@@ -98,7 +100,7 @@ class Config:
     budget: float | None = field(default=None, metadata={"help": "--dual-on count: allowed expected window violations per episode [default: delta, Theorem 2's threshold]."})
     dual: str = field(default="bounded", metadata={"help": "Dual: sgd, the paper's step (Alg. 1, line 10); pid, a PID around it; bounded, a PID stepped by a t-statistic."})
     dual_window: int = field(default=100, metadata={"help": "bounded dual: the episodes whose errors set the integral's step."})
-    dual_band: float = field(default=1.0, metadata={"help": "bounded dual: the integral steps by eta_lam * clip((t + margin) / band, -2, 2); > 1: less near the target."})
+    dual_band: float = field(default=4.0, metadata={"help": "bounded dual: the integral steps by eta_lam * clip((t + margin) / band, -2, 2); 1: almost +-2 eta_lam."})
     dual_margin: float = field(default=0.0, metadata={"help": "bounded dual: standard errors by which the recent safe rate aims above 1 - delta (the count: under --budget)."})
     pid_kp: float = field(default=10.0, metadata={"help": "PID dual: gain on the error (1 - delta) - S_avg."})
     pid_kd: float = field(default=0.0, metadata={"help": "PID dual: gain on the error's rise since the last episode."})
@@ -252,7 +254,7 @@ class Dual:
     episodes raises I by 2 * eta per episode, a window of clearly safe ones lowers it by as much, and near
     the target the step shrinks with the evidence. The fixed point is the sgd step's, a mean error of 0.
     The same holds for the count, whose error's scale (1 / (T - N), the cost's spread) cancels in t.
-    Two options shape that step (defaults: today's step, bit for bit):
+    Two options shape that step (defaults b = 4, z = 0, chosen on the tuning seeds; b = 1 is the first step above):
         I     <- [I + eta * clip((t + z) / b, -2, 2)]_+    b: --dual-band, z: --dual-margin
     A band b > 1 makes the step proportional to t over |t + z| < 2b, so that a window near the target moves lam
     little: with b = 1 the integral is almost a relay, stepping +-2 * eta unless the window's unsafe share is within
@@ -519,8 +521,8 @@ def load_config(run_dir: Path) -> Config:
 def config_from_json(saved: dict) -> Config:
     """A Config from what launch wrote to config.json. Where a default of the agent changed since the run started,
     the value recorded then is added to its agent_opt, so the run means what it meant (folders from before `agent`
-    was recorded take today's defaults)."""
-    saved = dict(saved)
+    was recorded take today's defaults); a field the config predates takes its WITHOUT_FIELD value."""
+    saved = {**WITHOUT_FIELD, **saved}
     recorded = saved.pop("agent", {})
     cfg = Config(**saved)
     today = asdict(cfg.agent_config())

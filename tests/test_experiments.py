@@ -242,6 +242,6 @@ def test_committed_records_hold_no_absolute_path_and_still_load():
 def test_a_setting_is_labelled_by_what_its_dual_reads():
     """The bounded dual's band and margin tell its settings apart; on the PID they are not named (it ignores them)."""
     run = lambda **over: experiments.Run(cfg=gspd.Config(**over), curves={}, summary={}, eval=None)
-    labels = [label for label, _ in experiments.group_runs([run(dual_band=4.0), run(), run(dual="pid")])]
-    assert labels == ["GSRL-5, dual=bounded, dual_band=4.0, lam_lr=0.04, 1 seed",
-                      "GSRL-5, dual=bounded, dual_band=1.0, lam_lr=0.04, 1 seed", "GSRL-5, dual=pid, lam_lr=0.2, 1 seed"]
+    labels = [label for label, _ in experiments.group_runs([run(dual_band=1.0), run(), run(dual="pid")])]
+    assert labels == ["GSRL-5, dual=bounded, dual_band=1.0, lam_lr=0.04, 1 seed",
+                      "GSRL-5, dual=bounded, dual_band=4.0, lam_lr=0.04, 1 seed", "GSRL-5, dual=pid, lam_lr=0.2, 1 seed"]

@@ -9,9 +9,9 @@ import math
 import numpy as np
 import pytest
 
-from dataclasses import replace
+from dataclasses import asdict, replace
 
-from gspd import Config, Dual, clopper_pearson_lower, dual_step, safety_window, t_statistic, window_step
+from gspd import Config, Dual, clopper_pearson_lower, config_from_json, dual_step, safety_window, t_statistic, window_step
 
 T = 7
 SEQUENCES = np.array(list(itertools.product([0, 1], repeat=T)), dtype=bool)  # all 2^T indicator sequences
@@ -156,7 +156,7 @@ def test_t_statistic_by_hand_and_without_spread():
 
 def test_bounded_dual_step_by_step():
     """I <- [I + eta * clip(t, -2, 2)]_+ over a window of the last 3 errors, without the P term."""
-    dual = Dual(Config(dual="bounded", lam_lr=0.1, pid_kp=0.0, dual_window=3))
+    dual = Dual(Config(dual="bounded", lam_lr=0.1, pid_kp=0.0, dual_window=3, dual_band=1.0))
     steps = [dual.step(S, 195.0) for S in (0.0, 1.0, 1.0, 1.0, 1.0)]
     # errors 0.95 | 0.95, -0.05 (t = 0.9) | 0.95, -0.05, -0.05 (t = 0.85) | three -0.05 (t = -inf) | again
     assert steps == pytest.approx([0.2, 0.2 + 0.09, 0.2 + 0.09 + 0.085, 0.375 - 0.2, 0.0])
@@ -185,7 +185,10 @@ def test_bounded_dual_band_and_margin_step_by_step():
     # t = +inf (clip 2) | 0.9 -> (1.9) / 4 | 0.85 -> 1.85 / 4 | three -0.05: -inf (clip -2)
     assert steps == pytest.approx([0.2, 0.2 + 0.1 * 1.9 / 4, 0.2475 + 0.1 * 1.85 / 4, 0.29375 - 0.2])
     default = Config(dual="bounded")
-    assert (default.dual_band, default.dual_margin) == (1.0, 0.0)  # the step of test_bounded_dual_step_by_step
+    assert (default.dual_band, default.dual_margin) == (4.0, 0.0)  # the band, no margin: the second round's choice
+    # a config saved before the band existed (the first round's records) keeps the step it was trained with, b = 1
+    saved = {k: v for k, v in asdict(Config(dual="bounded")).items() if k != "dual_band"}
+    assert config_from_json(saved).dual_band == 1.0 and config_from_json(asdict(default)) == default
 
 
 def test_bounded_dual_margin_moves_the_fixed_point_above_the_target():

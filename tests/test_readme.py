@@ -26,21 +26,21 @@ def test_generated_blocks_are_remade_from_their_records(path):
 def test_the_readme_and_the_learner_doc_have_their_generated_blocks():
     kinds = lambda path: {m[1].split()[0] for m in experiments.GENERATED.findall(path.read_text())}
     assert kinds(ROOT / "README.md") == {"table1", "frontier"}
-    assert kinds(ROOT / "docs" / "learner.md") == {"seeds", "targets"} and kinds(ROOT / "docs" / "table1.md") == {"seeds"}
+    assert kinds(ROOT / "docs" / "learner.md") == {"seeds", "targets"} and kinds(ROOT / "docs" / "table1.md") == {"seeds", "table1"}
 
 
 def test_a_changed_record_changes_the_block(tmp_path):
-    text = (ROOT / "README.md").read_text()
-    (_, _, records, block, _), *_ = (m for m in experiments.GENERATED.findall(text) if m[1] == "table1")
-    copy = tmp_path / records
-    shutil.copytree(ROOT / records, copy)
+    copy = tmp_path / "records"
+    shutil.copytree(ROOT / "results" / "b9d0e28" / "records", copy)  # a grid's records, part of Table 1
+    table = lambda: experiments.readme_table1([experiments.read_record(p) for p in sorted(copy.glob("*.json"))])
+    block = table()
     path = copy / "ball-run-N5-ppo-s0.json"  # GSRL-5, seed 0 of the table's first task
     csrl = json.loads((copy / "ball-run-N0-ppo-s0.json").read_text())["summary"]["safety_mean"]
     rec = json.loads(path.read_text())
     was_safer = rec["summary"]["safety_mean"] > csrl
     rec["summary"]["safety_mean"] = 0.0  # now less safe than CSRL (Alg. 1)
     path.write_text(json.dumps(rec))
-    changed = experiments.readme_table1([experiments.read_record(p) for p in sorted(copy.glob("*.json"))])
+    changed = table()
     count = lambda b: int(re.search(r"GSRL-5 is safer than CSRL \(Alg\. 1\) on (\d+) of", b)[1])
     assert changed != block and count(changed) == count(block) - was_safer
 
@@ -48,7 +48,7 @@ def test_a_changed_record_changes_the_block(tmp_path):
 def test_the_table1_block_shows_a_grid_in_progress(tmp_path):
     """With part of a grid's records, each cell says which seeds it has, and the claims count only the task-seeds
     whose five runs are all there."""
-    runs = [experiments.read_record(p) for p in sorted((ROOT / "results" / "records").glob("ball-run-*.json"))]
+    runs = [experiments.read_record(p) for p in sorted((ROOT / "results" / "b9d0e28" / "records").glob("ball-run-*.json"))]
     runs = [r for r in runs if r.cfg.delta == 0.05 and r.cfg.budget in (None, 0.05)]
     assert len(runs) == 15  # ball-run's five settings on seeds 0-2
     part = [r for r in runs if not (r.cfg.seed == 2 and experiments.setting_name(r.cfg) == "PSRL")]
@@ -63,7 +63,7 @@ def test_braces_expand_in_the_order_written():
 
 
 def test_a_target_is_met_only_when_every_seed_passes():
-    records = ROOT / "results" / "records"
+    records = ROOT / "results" / "b9d0e28" / "records"
     runs = [experiments.read_record(records / f"ball-run-N0-count-ppo-s{seed}.json") for seed in (0, 1, 2)]
     row = lambda runs: next(line for line in experiments.targets_table(runs).splitlines() if line.startswith("| ball-run, the CMDP"))
     costs = [r.curves["avg_cost"][-1] for r in runs]
@@ -96,3 +96,45 @@ def test_the_car_reach_diagnostic_reads_its_records():
     text = " ".join((ROOT / "docs" / "learner.md").read_text().split())
     assert "peaks at 33.2 (episode 1060), and comes back down, to 5.8 at the end; the run ends at 1.63 at 0.85" in text
     assert "At δ = 0.05 the same seed ends at 0.78 at 0.97" in text
+
+
+def test_the_second_rounds_choice_reads_its_records():
+    """docs/learner.md's choice: targets met per learner on the tuning seeds, and the tie-break between the two
+    candidates (the higher mean GSRL-5 return over seeds 10-12, task by task), as written."""
+    tuning = ROOT / "results" / "tuning"
+    def runs(*folders):
+        rs = [experiments.read_record(p) for f in folders for p in sorted((tuning / f).glob("*.json"))]
+        return [r for r in rs if r.cfg.lam_lr == experiments.gspd.LAM_LR[r.cfg.dual, r.cfg.dual_on]]
+    met = lambda rs: experiments.targets_table(rs).count("| yes |")
+    learners = {"b1": runs("bounded-eta0.04", "bounded-eta0.2"), "b4z0": runs("band4-margin0"), "b4z1": runs("band4-margin1")}
+    assert {k: met(v) for k, v in learners.items()} == {"b1": 1, "b4z0": 2, "b4z1": 2}
+    tasks = [("car-reach", 0.05), ("ball-circle", 0.05), ("ball-reach", 0.05), ("ball-run", 0.05), ("car-circle", 0.05), ("ball-run", 0.02)]
+    def mean(rs, env, delta):
+        cell = [r.summary["return_mean"] for r in rs if (r.cfg.env, r.cfg.delta, r.cfg.N) == (env, delta, 5)]
+        assert len(cell) == 3, (env, delta)
+        return sum(cell) / 3
+    higher = [t for t in tasks if mean(learners["b4z0"], *t) > mean(learners["b4z1"], *t)]
+    assert higher == [("car-reach", 0.05), ("ball-reach", 0.05), ("ball-run", 0.05), ("car-circle", 0.05), ("ball-run", 0.02)]
+    rec = lambda folder, name: experiments.read_record(tuning / folder / f"{name}.json")
+    ret = lambda r: round(r.summary["return_mean"], 2)
+    reach = [rec(f, f"car-reach-N5-td3-s{s}") for f in ("band4-margin0", "band4-margin1") for s in (10, 11, 12)]
+    assert (min(map(ret, reach)), max(map(ret, reach))) == (0.38, 0.81)
+    circle = lambda f: [ret(rec(f, f"car-circle-N5-ppo-s{s}")) for s in (10, 11, 12)]
+    assert [round(min(c) / max(c), 2) for c in (circle("band4-margin0"), circle("bounded-eta0.04"))] == [0.79, 0.67]
+    cmdp = rec("band4-margin0", "ball-run-N0-count-ppo-s12").curves
+    late = [x for e, x in zip(cmdp["episode"], cmdp["avg_safety"]) if e >= 500]
+    assert (round(cmdp["avg_cost"][-1], 2), round(min(late), 2), max(late)) == (3.12, 0.24, 1.0)
+    assert round(rec("band4-margin0", "car-run-N0-count-ppo-s12").curves["avg_cost"][-1], 2) == 0.11
+    tight = rec("band4-margin1", "ball-run-N5-delta0.02-ppo-s12").curves
+    at = dict(zip(tight["episode"], tight["avg_safety"]))
+    assert (round(at[2550], 2), at[2850], round(tight["lam"][-1], 1)) == (0.88, 0.0, 95.6)
+    safety = lambda f, name: sum(rec(f, f"{name}-s{s}").summary["safety_mean"] for s in (10, 11, 12)) / 3
+    for name in ("ball-run-N5-ppo", "ball-circle-N5-ppo", "ball-run-N5-delta0.02-ppo"):  # the margin buys no safety
+        assert safety("band4-margin1", name) < safety("band4-margin0", name), name
+    text = " ".join((ROOT / "docs" / "learner.md").read_text().split())
+    for words in ("its lowest seed, 98.6, is 0.79 of its best; b = 1's is 0.67", "the candidates' six runs end at 0.38–0.81 return",
+                  "b = 4's seed 12 ends at a cost of 3.12: after episode 500 its running safety falls as low as 0.24 and climbs back to 1.00",
+                  "its seed 12 ends at a cost of 0.11", "at a running safety of 0.88 at episode 2550, falls to 0.00 by episode 2850 while λ climbs to 95.6"):
+        assert words in text, words
+    assert ("today's learner (b = 1) meets 1 target, b = 4 with z = 0 meets 2 and b = 4 with z = 1 meets 2" in text
+            and "higher on 5 of the round's 6 GSRL-5 tasks" in text)

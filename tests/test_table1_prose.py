@@ -7,7 +7,7 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).resolve().parent.parent
-RECORDS = ROOT / "results" / "records"
+RECORDS = ROOT / "results" / "b9d0e28" / "records"
 SETTINGS = {"unconstrained": "unconstrained", "csrl": "N0", "cmdp": "N0-count", "psrl": "N199", "gsrl": "N5"}
 
 
@@ -95,3 +95,14 @@ def test_ball_reach():
               for r in gsrl + csrl + cmdp + psrl for k in ("", "stochastic")]
     assert max(bounds) < 0.95
     assert all(r["curves"]["lam"][-1] == pytest.approx(244, abs=2) for r in psrl) and span(per_seed(psrl, safety)) == (0.21, 0.35)
+
+
+def test_how_far_the_grid_went():
+    """The page's header (and the README's and docs/learner.md's words for it): 56 of the 90 runs, ball-run, ball-circle and ball-reach complete, car-run 11 of 15."""
+    names = [p.name for p in RECORDS.glob("*.json")]
+    per_task = {task: sum(n.startswith(task + "-") for n in names) for task in ("ball-run", "ball-circle", "ball-reach", "car-run")}
+    assert len(names) == 56 and per_task == {"ball-run": 15, "ball-circle": 15, "ball-reach": 15, "car-run": 11}
+    read = lambda name: " ".join((ROOT / name).read_text().split())
+    assert "Its grid made 56 of the 90 runs, ball-run, ball-circle and ball-reach complete and car-run 11 of 15" in read("docs/table1.md")
+    assert ("56 of Table 1's 90 records, ball-run, ball-circle and ball-reach complete, car-run 11 of 15" in read("docs/learner.md")
+            and "has 56 of Table 1's records" in read("docs/learner.md") and "has 56 of Table 1's 90 records" in read("README.md"))
