@@ -136,5 +136,5 @@ def test_the_second_rounds_choice_reads_its_records():
                   "b = 4's seed 12 ends at a cost of 3.12: after episode 500 its running safety falls as low as 0.24 and climbs back to 1.00",
                   "its seed 12 ends at a cost of 0.11", "at a running safety of 0.88 at episode 2550, falls to 0.00 by episode 2850 while λ climbs to 95.6"):
         assert words in text, words
-    assert ("today's learner (b = 1) meets 1 target, b = 4 with z = 0 meets 2 and b = 4 with z = 1 meets 2" in text
+    assert ("the first round's learner (b = 1) meets 1 target, b = 4 with z = 0 meets 2 and b = 4 with z = 1 meets 2" in text
             and "higher on 5 of the round's 6 GSRL-5 tasks" in text)
