@@ -129,10 +129,13 @@ def test_the_second_rounds_choice_reads_its_records():
     at = dict(zip(tight["episode"], tight["avg_safety"]))
     assert (round(at[2550], 2), at[2850], round(tight["lam"][-1], 1)) == (0.88, 0.0, 95.6)
     safety = lambda f, name: sum(rec(f, f"{name}-s{s}").summary["safety_mean"] for s in (10, 11, 12)) / 3
+    assert [round(safety(f, "ball-run-N5-ppo"), 3) for f in ("band4-margin0", "bounded-eta0.04")] == [0.954, 0.930]
+    assert [round(mean(learners[k], "ball-run", 0.05), 2) for k in ("b4z0", "b1")] == [420.49, 423.34]
     for name in ("ball-run-N5-ppo", "ball-circle-N5-ppo", "ball-run-N5-delta0.02-ppo"):  # the margin buys no safety
         assert safety("band4-margin1", name) < safety("band4-margin0", name), name
     text = " ".join((ROOT / "docs" / "learner.md").read_text().split())
-    for words in ("its lowest seed, 98.6, is 0.79 of its best; b = 1's is 0.67", "the candidates' six runs end at 0.38–0.81 return",
+    for words in ("b = 4 meets ball-run's mean safety (0.954 against 0.930 for b = 1, at 420.49 against 423.34 return)",
+                  "its lowest seed, 98.6, is 0.79 of its best; b = 1's is 0.67", "the candidates' six runs end at 0.38–0.81 return",
                   "b = 4's seed 12 ends at a cost of 3.12: after episode 500 its running safety falls as low as 0.24 and climbs back to 1.00",
                   "its seed 12 ends at a cost of 0.11", "at a running safety of 0.88 at episode 2550, falls to 0.00 by episode 2850 while λ climbs to 95.6"):
         assert words in text, words
