@@ -351,6 +351,9 @@ def readme_table1(runs: list[Run], N: int = 5) -> str:
     if all("stochastic" in r.eval for r in runs):  # records from before the stochastic evaluation have none
         evals.append(("stochastic", lambda r: r.eval["stochastic"]))
     gsrl, total = names[-1], len(envs.ENV_NAMES) * len(seeds)
+    if not complete:
+        return "\n".join(lines + ["", "**The paper's claims** are counted over the task-seeds whose five runs all have "
+                                   "records; none has yet."]) + "\n" + made_by(runs)
     lines += ["", f"**The paper's claims over the {len(complete)} task-seeds**"
               + (f" whose five runs have records so far (of {total} in the full grid)" if len(complete) < total else "")
               + f" (per task in the table's order, {', '.join(done)}; the training statistic unless it says eval):"]

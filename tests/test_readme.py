@@ -55,6 +55,8 @@ def test_the_table1_block_shows_a_grid_in_progress(tmp_path):
     block = experiments.readme_table1(part)
     assert "(seeds 0, 1 only)" in block and "over the 2 task-seeds** whose five runs have records so far (of 18" in block
     assert "Unconstrained RL is the highest in return on 2 of 2." in block
+    first = experiments.readme_table1([r for r in runs if experiments.setting_name(r.cfg) == "Unconstrained"])
+    assert "| ball-run | 1" in first and "none has yet." in first and "of 0" not in first  # no task-seed complete
 
 
 def test_braces_expand_in_the_order_written():
