@@ -245,3 +245,13 @@ def test_a_setting_is_labelled_by_what_its_dual_reads():
     labels = [label for label, _ in experiments.group_runs([run(dual_band=1.0), run(), run(dual="pid")])]
     assert labels == ["GSRL-5, dual=bounded, dual_band=1.0, lam_lr=0.04, 1 seed",
                       "GSRL-5, dual=bounded, dual_band=4.0, lam_lr=0.04, 1 seed", "GSRL-5, dual=pid, lam_lr=0.2, 1 seed"]
+
+
+def test_two_machines_of_one_kind_make_the_same_rows():
+    """results/README: ball-run's unconstrained runs, trained for the b9d0e28 grid and again for today's on another VM
+    of the same kind, have the same curves and evaluations (an unconstrained run never reads the dual)."""
+    for seed in (0, 1, 2):
+        name = f"ball-run-unconstrained-ppo-s{seed}.json"
+        old, new = (json.loads((RESULTS / folder / name).read_text()) for folder in ("b9d0e28/records", "records"))
+        assert old["summary"]["machines"] == new["summary"]["machines"]
+        assert (old["curves"], old["eval"]) == (new["curves"], new["eval"]) and old["commit"] != new["commit"]
