@@ -505,6 +505,11 @@ def braces(pattern: str) -> list[str]:
     return [pattern] if not m else [q for alt in m[1].split(",") for q in braces(pattern[:m.start()] + alt + pattern[m.end():])]
 
 
+def at_default_step(runs: list[Run]) -> list[Run]:
+    """The runs whose dual steps at its default eta_lam (a study's folder also holds the other steps it tried)."""
+    return [r for r in runs if r.cfg.lam_lr == gspd.LAM_LR[r.cfg.dual, r.cfg.dual_on]]
+
+
 def generated_blocks(text: str, root: Path) -> str:
     """`text` (a Markdown file) with each generated block remade from the records its marker names, relative to
     `root`: `<!-- table1 from FOLDER: ... -->` (`readme_table1`), `<!-- frontier of TASK from FOLDER: ... -->`
@@ -522,7 +527,7 @@ def generated_blocks(text: str, root: Path) -> str:
         elif kind == "seeds":
             body = seeds_table(runs)
         elif kind == "targets":  # a learner's runs: a study's folders also hold other steps of the dual
-            body = targets_table([r for r in runs if r.cfg.lam_lr == gspd.LAM_LR[r.cfg.dual, r.cfg.dual_on]])
+            body = targets_table(at_default_step(runs))
         else:
             body = readme_table1(runs) if kind == "table1" else readme_frontier(runs, kind.split()[-1])
         return m[1] + body + m[5]

@@ -105,8 +105,7 @@ def test_the_second_rounds_choice_reads_its_records():
     candidates (the higher mean GSRL-5 return over seeds 10-12, task by task), as written."""
     tuning = ROOT / "results" / "tuning"
     def runs(*folders):
-        rs = [experiments.read_record(p) for f in folders for p in sorted((tuning / f).glob("*.json"))]
-        return [r for r in rs if r.cfg.lam_lr == experiments.gspd.LAM_LR[r.cfg.dual, r.cfg.dual_on]]
+        return experiments.at_default_step([experiments.read_record(p) for f in folders for p in sorted((tuning / f).glob("*.json"))])
     met = lambda rs: experiments.targets_table(rs).count("| yes |")
     learners = {"b1": runs("bounded-eta0.04", "bounded-eta0.2"), "b4z0": runs("band4-margin0"), "b4z1": runs("band4-margin1")}
     assert {k: met(v) for k, v in learners.items()} == {"b1": 1, "b4z0": 2, "b4z1": 2}
