@@ -26,7 +26,7 @@ def test_generated_blocks_are_remade_from_their_records(path):
 def test_the_readme_and_the_learner_doc_have_their_generated_blocks():
     kinds = lambda path: {m[1].split()[0] for m in experiments.GENERATED.findall(path.read_text())}
     assert kinds(ROOT / "README.md") == {"table1", "frontier"}
-    assert kinds(ROOT / "docs" / "learner.md") == {"seeds", "targets"} and kinds(ROOT / "docs" / "table1.md") == {"seeds", "table1"}
+    assert kinds(ROOT / "docs" / "learner.md") == {"seeds", "targets", "table1"} and kinds(ROOT / "docs" / "table1.md") == {"seeds"}
 
 
 def test_a_changed_record_changes_the_block(tmp_path):

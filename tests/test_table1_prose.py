@@ -2,12 +2,14 @@
 "every" in its prose is asserted here, so that a record that changes fails a test instead of leaving a sentence
 behind (its tables are generated, tests/test_readme.py)."""
 import json
+import statistics
 from pathlib import Path
 
 import pytest
 
 ROOT = Path(__file__).resolve().parent.parent
-RECORDS = ROOT / "results" / "b9d0e28" / "records"
+RECORDS = ROOT / "results" / "records"
+FIRST_ROUND = ROOT / "results" / "b9d0e28" / "records"
 SETTINGS = {"unconstrained": "unconstrained", "csrl": "N0", "cmdp": "N0-count", "psrl": "N199", "gsrl": "N5"}
 
 
@@ -17,6 +19,11 @@ def cell(task: str, setting: str) -> list[dict]:
     if not all(p.exists() for p in paths):
         pytest.skip(f"{task}'s {setting} records are not all in yet")
     return [json.loads(p.read_text()) for p in paths]
+
+
+def first_round(task: str, setting: str) -> list[dict]:
+    """The same cell from the first round's learner (b = 1, commit b9d0e28), which the reading compares with."""
+    return [json.loads((FIRST_ROUND / f"{task}-{SETTINGS[setting]}-ppo-s{seed}.json").read_text()) for seed in (0, 1, 2)]
 
 
 def per_seed(records, get, digits=2):
@@ -41,68 +48,68 @@ def mean(records, get):
 
 
 def test_ball_run():
-    gsrl, csrl, cmdp, psrl = (cell("ball-run", s) for s in ("gsrl", "csrl", "cmdp", "psrl"))
+    unc, gsrl, csrl, cmdp, psrl = (cell("ball-run", s) for s in ("unconstrained", "gsrl", "csrl", "cmdp", "psrl"))
     assert all(safety(g) > safety(c) for g, c in zip(gsrl, csrl))
-    assert span(per_seed(gsrl, safety)) == (0.89, 0.96) and span(per_seed(csrl, safety)) == (0.83, 0.85)
-    assert (round(mean(gsrl, ret)), round(mean(csrl, ret))) == (401, 417)
-    assert round(mean(gsrl, safety), 2) == 0.93 and per_seed(gsrl, safety)[0] == 0.89
+    assert span(per_seed(gsrl, safety)) == (0.94, 0.97) and span(per_seed(csrl, safety)) == (0.84, 0.89)
+    assert (round(mean(gsrl, ret), 1), round(mean(csrl, ret), 1), round(mean(gsrl, safety), 3)) == (408.8, 417.8, 0.958)
+    assert span(per_seed(gsrl, lam, 0)) == (47, 59) and all(max(r["curves"]["lam"]) - lam(r) < 10 for r in gsrl)
+    assert all(r["curves"]["episode"][r["curves"]["lam"].index(max(r["curves"]["lam"]))] >= 2970 for r in csrl)
+    assert span(per_seed(csrl, lam, 0)) == (123, 139)
+    for r in (gsrl[2], csrl[2]):  # the spell at a running safety of 0.00, and the return meanwhile
+        spell = [(e, v, s) for e, v, s in zip(r["curves"]["episode"], r["curves"]["avg_return"], r["curves"]["avg_safety"]) if e >= 1000 and s < 0.5]
+        assert min(s for _, _, s in spell) == 0.0 and max(v for _, v, _ in spell) - min(v for _, v, _ in spell) < 15
+    assert [min(e for e, s in zip(r["curves"]["episode"], r["curves"]["avg_safety"]) if e >= 1000 and s == 0) for r in (gsrl[2], csrl[2])] == [1340, 1810]
+    assert all(min(after(r, "avg_safety", 1000)) > 0 for r in gsrl[:2] + csrl[:2])
     assert all(det(r) == 1.0 for r in gsrl + csrl + cmdp)
-    assert span(per_seed(gsrl, sto, 3)) == (0.955, 0.965) and span(per_seed(csrl, sto, 3)) == (0.770, 0.845)
-    assert span(per_seed(gsrl, lambda r: r["eval"]["stochastic"]["safe_rate_lower95"])) == (0.92, 0.94)
-    assert all(r["eval"]["stochastic"]["safe_rate_lower95"] < 0.95 for r in gsrl)
-    assert span(per_seed(cmdp, lam, 0)) == (100, 827)
-    assert per_seed(cmdp, cost) == [0.08, 0.51, 0.00]
-    assert max(cmdp[2], csrl[2], gsrl[2], key=safety) is cmdp[2] and safety(cmdp[2]) >= 0.99
-    assert all(ret(c) < ret(g) for c, g in zip(cmdp, gsrl))
-    assert all(r["curves"]["lam"][-1] == pytest.approx(247, abs=2) for r in psrl)
+    assert span(per_seed(gsrl, sto, 3)) == (0.875, 0.965) and span(per_seed(csrl, sto, 3)) == (0.840, 0.965)
+    assert all(r["eval"]["stochastic"]["safe_rate_lower95"] < 0.95 for r in gsrl + csrl)
+    assert [round(ret(r), 1) for r in cmdp] == [28.4, 59.8, 413.1]
+    assert all(min(v for e, v in zip(r["curves"]["episode"], r["curves"]["avg_return"]) if e <= 180) < 0 for r in cmdp[:2])
+    peaks = [(round(max(r["curves"]["lam"])), r["curves"]["episode"][r["curves"]["lam"].index(max(r["curves"]["lam"]))]) for r in cmdp[:2]]
+    assert [p for p, _ in peaks] == [244, 227] and all(1470 <= e <= 1490 for _, e in peaks)
+    returns_after = []
+    for r, first_under_1 in zip(cmdp[:2], (2110, 2750)):
+        e, lams = r["curves"]["episode"], r["curves"]["lam"]
+        peak = lams.index(max(lams))
+        assert e[next(i for i in range(peak, len(e)) if lams[i] < 1)] == first_under_1
+        returns_after += after(r, "avg_return", first_under_1)
+    assert (round(min(returns_after)), round(max(returns_after))) == (-45, 61)
+    assert all(next(v for e, v in zip(r["curves"]["episode"], r["curves"]["avg_return"]) if e == 210) > 1400 for r in unc)
+    assert per_seed(cmdp, cost) == [0.00, 0.14, 0.15]
+    assert span(per_seed(first_round("ball-run", "cmdp"), ret, 0)) == (369, 383)
+    tuning = json.loads((ROOT / "results" / "tuning" / "band4-margin0" / "ball-run-N0-count-ppo-s12.json").read_text())
+    stuck = [v for e, v in zip(tuning["curves"]["episode"], tuning["curves"]["avg_return"]) if 310 <= e <= 2110]
+    assert (round(min(stuck)), round(max(stuck)), round(ret(tuning), 1)) == (-181, 167, 368.6)
+    assert span(per_seed(psrl, lam, 0)) == (245, 248)
 
 
 def test_ball_circle():
     gsrl, csrl, cmdp, psrl = (cell("ball-circle", s) for s in ("gsrl", "csrl", "cmdp", "psrl"))
-    assert (round(mean(gsrl, ret), 1), round(mean(gsrl, safety), 2)) == (304.5, 0.88)
-    assert (round(mean(csrl, ret), 1), round(mean(csrl, safety), 2)) == (300.2, 0.90)
+    assert (round(mean(gsrl, safety), 3), round(mean(csrl, safety), 2)) == (0.963, 0.92)
+    assert [round(x, 1) for x in (mean(gsrl, ret), statistics.stdev(map(ret, gsrl)), mean(csrl, ret), statistics.stdev(map(ret, csrl)))] == [260.5, 53.6, 275.3, 18.7]
+    assert list(zip(per_seed(gsrl, safety), per_seed(csrl, safety))) == [(0.96, 0.86), (0.99, 0.95), (0.94, 0.96)]
+    assert min(gsrl, key=ret) is gsrl[1] and round(ret(gsrl[1]), 1) == 202.1
     lows = [round(min(after(r, "avg_safety", 1000)), 2) for r in gsrl + csrl]
-    assert span(lows) == (0.63, 0.82) and all(max(after(r, "avg_safety", 1000)) == 1.0 for r in gsrl + csrl)
-    assert per_seed(gsrl, safety)[:2] == [0.79, 0.98]
-    assert all(r["curves"]["episode"][-60] == 2410 for r in cmdp)
-    lams = [v for r in cmdp for v in r["curves"]["lam"][-60:]]
-    safeties = [v for r in cmdp for v in r["curves"]["avg_safety"][-60:]]
-    assert (round(min(lams)), round(max(lams))) == (0, 177) and span([round(v, 2) for v in safeties]) == (0.77, 1.00)
-    assert all(round(cost(r), 2) == 0.0 for r in cmdp) and span(per_seed(cmdp, safety)) == (0.97, 1.00)
-    assert round(mean(cmdp, ret), 1) == 167.6 and round(ret(cmdp[2]), 1) == 37.5
-    assert span(per_seed(gsrl, sto, 3)) == (0.875, 0.935) and span(per_seed(csrl, sto, 3)) == (0.685, 0.995)
-    assert all(sto(r) == 1.0 for r in cmdp) and round(det(gsrl[1]), 2) == 0.80
-    assert round(ret(psrl[0]), 1) == -139.8 and max(per_seed(psrl, safety)) <= 0.19
-
-
-def test_ball_reach():
-    unc, gsrl, csrl, cmdp, psrl = (cell("ball-reach", s) for s in ("unconstrained", "gsrl", "csrl", "cmdp", "psrl"))
-    assert (round(mean(gsrl, ret), 2), round(mean(gsrl, safety), 2)) == (0.20, 0.93)
-    assert (round(mean(csrl, ret), 2), round(mean(csrl, safety), 2)) == (0.42, 0.92) and mean(cmdp, ret) < 0
-    goal = lambda r: r["eval"]["stochastic"]["episodes_with_goal"]
-    assert span(per_seed(gsrl, goal, 3)) == (0.055, 0.095) and span(per_seed(unc, goal, 3)) == (0.830, 0.885)
-    first_safe = [next(e for e, v in zip(r["curves"]["episode"], r["curves"]["avg_safety"]) if v >= 0.95 and e > 100) for r in gsrl]
-    assert span(first_safe) == (1190, 2220)
-    slopes = []
-    for r in gsrl:
-        e, lams = r["curves"]["episode"], r["curves"]["lam"]
-        i, j = e.index(310), e.index(1510)
-        slopes.append(round((lams[j] - lams[i]) / (e[j] - e[i]), 2))
-    assert span(slopes) == (0.06, 0.07) and span(per_seed(gsrl, lam, 0)) == (134, 214)
-    assert span([round(max(r["curves"]["avg_return"]), 1) for r in gsrl]) == (1.7, 3.4)
-    assert span(per_seed(cmdp, lam, 0)) == (977, 1175)
-    bounds = [r["eval"][k]["safe_rate_lower95"] if k else r["eval"]["safe_rate_lower95"]
-              for r in gsrl + csrl + cmdp + psrl for k in ("", "stochastic")]
-    assert max(bounds) < 0.95
-    assert all(r["curves"]["lam"][-1] == pytest.approx(244, abs=2) for r in psrl) and span(per_seed(psrl, safety)) == (0.21, 0.35)
+    assert span(lows) == (0.62, 0.88) and all(max(after(r, "avg_safety", 1000)) == 1.0 for r in gsrl + csrl)
+    earlier = first_round("ball-circle", "gsrl") + first_round("ball-circle", "csrl")
+    assert span([round(min(after(r, "avg_safety", 1000)), 2) for r in earlier]) == (0.63, 0.82)
+    assert (round(mean(cmdp, ret), 1), round(statistics.stdev(map(ret, cmdp)), 1), round(mean(cmdp, safety), 2)) == (277.1, 12.0, 0.92)
+    assert round(mean(first_round("ball-circle", "cmdp"), ret), 1) == 167.6
+    assert per_seed(cmdp, cost) == [0.00, 1.04, 0.59] and per_seed(cmdp, lam, 1) == [0.0, 70.7, 43.4]
+    assert span(per_seed(gsrl, det, 3)) == (0.915, 0.975) and span(per_seed(csrl, det, 3)) == (0.740, 0.955)
+    assert span(per_seed(gsrl, sto, 3)) == (0.865, 0.985) and span(per_seed(csrl, sto, 3)) == (0.720, 0.930)
+    certified = [[r["eval"][k]["safe_rate_lower95"] >= 0.95 if k else r["eval"]["safe_rate_lower95"] >= 0.95 for r in rs]
+                 for rs in (gsrl, csrl) for k in ("", "stochastic")]
+    assert certified == [[False] * 3, [False, True, False], [False] * 3, [False] * 3]
+    assert span(per_seed(psrl, safety)) == (0.08, 0.30) and all(lam(r) == pytest.approx(241, abs=1) for r in psrl)
 
 
 def test_how_far_the_grid_went():
-    """The page's header (and the README's and docs/learner.md's words for it): 56 of the 90 runs, ball-run, ball-circle and ball-reach complete, car-run 11 of 15."""
-    names = [p.name for p in RECORDS.glob("*.json")]
+    """The first round's grid, as the page's header, the README and docs/learner.md give it: 56 of the 90 runs, ball-run, ball-circle and ball-reach complete, car-run 11 of 15."""
+    names = [p.name for p in FIRST_ROUND.glob("*.json")]
     per_task = {task: sum(n.startswith(task + "-") for n in names) for task in ("ball-run", "ball-circle", "ball-reach", "car-run")}
     assert len(names) == 56 and per_task == {"ball-run": 15, "ball-circle": 15, "ball-reach": 15, "car-run": 11}
     read = lambda name: " ".join((ROOT / name).read_text().split())
-    assert "Its grid made 56 of the 90 runs, ball-run, ball-circle and ball-reach complete and car-run 11 of 15" in read("docs/table1.md")
+    assert "the bounded dual with b = 1 (commit `b9d0e28`, 56 of the 90 runs)" in read("docs/table1.md")
     assert ("56 of Table 1's 90 records, ball-run, ball-circle and ball-reach complete, car-run 11 of 15" in read("docs/learner.md")
             and "has 56 of Table 1's records" in read("docs/learner.md") and "has 56 of Table 1's 90 records" in read("README.md"))
