@@ -233,19 +233,23 @@ def test_a_resume_on_another_machine_says_so_and_the_summary_names_both(tmp_path
     assert json.loads((run_dir / "summary.json").read_text())["machines"] == [here, other]
 
 
-@pytest.mark.skipif(torch.backends.cpu.get_cpu_capability() != "AVX512",
-                    reason="the rows were recorded on an AVX512 CPU; torch's kernels round differently on others")
+ROWS_50BE43A = json.loads((Path(__file__).parent / "data" / "rows-50be43a.json").read_text())
+
+
+@pytest.mark.skipif(runfolder.machine()["cpu"] != ROWS_50BE43A["machine"]["cpu"],
+                    reason=f"the rows were made on an {ROWS_50BE43A['machine']['cpu']}; torch's and MKL's kernels round "
+                           "differently on other CPUs")
 def test_rows_with_the_dual_on_S_are_those_of_commit_50be43a_bit_for_bit(tmp_path):
     """A short run with unsafe episodes and a moving PID lam: its rows equal those that the code before the count
-    dual wrote, recorded in tests/data (progress.csv without its timing column, and updates.csv)."""
+    dual wrote on a CPU of the same model (tests/data: a checkout of 50be43a ran these arguments; progress.csv
+    without its timing column, and updates.csv). On AMD EPYC, torch's AVX2 and AVX512 kernels give the same rows
+    (make bench-kernels), so the CPU model alone decides whether the test can run."""
     args = ["--env", "ball-run", "--N", "2", "--horizon", "200", "--episodes", "6", "--num-envs", "2", "--window", "4",
             "--no-live", "--lam0", "1", "--agent-opt", "update_epochs=2", "--dual", "pid"]
     assert run(args, tmp_path).exit_code == 0
-    data = os.path.join(os.path.dirname(__file__), "data")
-    with open(os.path.join(data, "rows-50be43a-progress.csv"), newline="") as f:
-        assert progress(tmp_path / "ball-run-N2-ppo-s0") == list(csv.DictReader(f))
-    with open(os.path.join(data, "rows-50be43a-updates.csv")) as f:
-        assert (tmp_path / "ball-run-N2-ppo-s0" / "updates.csv").read_text() == f.read()
+    run_dir = tmp_path / "ball-run-N2-ppo-s0"
+    assert [line.rsplit(",", 1)[0] for line in (run_dir / "progress.csv").read_text().splitlines()] == ROWS_50BE43A["progress"]
+    assert (run_dir / "updates.csv").read_text().splitlines() == ROWS_50BE43A["updates"]
 
 
 def test_episodes_runs_exactly_that_many_and_a_narrower_last_batch_is_not_learned_from(tmp_path, monkeypatch):
