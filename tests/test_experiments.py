@@ -255,3 +255,14 @@ def test_two_machines_of_one_kind_make_the_same_rows():
         old, new = (json.loads((RESULTS / folder / name).read_text()) for folder in ("b9d0e28/records", "records"))
         assert old["summary"]["machines"] == new["summary"]["machines"]
         assert (old["curves"], old["eval"]) == (new["curves"], new["eval"]) and old["commit"] != new["commit"]
+
+
+def test_two_kinds_of_amd_epyc_make_the_same_rows():
+    """results/README: ball-reach's unconstrained runs, trained for the b9d0e28 grid on AMD EPYC at AVX2 and for today's
+    on AMD EPYC at AVX512, have the same curves and evaluations."""
+    for seed in (0, 1, 2):
+        name = f"ball-reach-unconstrained-ppo-s{seed}.json"
+        old, new = (json.loads((RESULTS / folder / name).read_text()) for folder in ("b9d0e28/records", "records"))
+        assert (old["summary"]["machines"], new["summary"]["machines"]) == (
+            [{"cpu": "AMD EPYC", "torch_cpu_capability": "AVX2"}], [{"cpu": "AMD EPYC", "torch_cpu_capability": "AVX512"}])
+        assert (old["curves"], old["eval"]) == (new["curves"], new["eval"])

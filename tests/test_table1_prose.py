@@ -113,3 +113,32 @@ def test_how_far_the_grid_went():
     assert "the bounded dual with b = 1 (commit `b9d0e28`, 56 of the 90 runs)" in read("docs/table1.md")
     assert ("56 of Table 1's 90 records, ball-run, ball-circle and ball-reach complete, car-run 11 of 15" in read("docs/learner.md")
             and "has 56 of Table 1's records" in read("docs/learner.md") and "has 56 of Table 1's 90 records" in read("README.md"))
+
+
+def test_ball_reach():
+    unc, gsrl, csrl, cmdp, psrl = (cell("ball-reach", s) for s in ("unconstrained", "gsrl", "csrl", "cmdp", "psrl"))
+    assert (round(mean(gsrl, ret), 2), round(statistics.stdev(map(ret, gsrl)), 2), round(mean(gsrl, safety), 2)) == (0.88, 0.11, 0.92)
+    old = first_round("ball-reach", "gsrl")
+    assert (round(mean(old, ret), 2), round(statistics.stdev(map(ret, old)), 2), round(mean(old, safety), 2)) == (0.20, 0.95, 0.93)
+    assert (round(mean(csrl, ret), 2), round(statistics.stdev(map(ret, csrl)), 2), round(mean(csrl, safety), 2)) == (1.09, 0.64, 0.92)
+    assert (round(mean(cmdp, ret), 2), round(mean(cmdp, safety), 2)) == (-1.00, 0.95)
+    goal = lambda r: r["eval"]["stochastic"]["episodes_with_goal"]
+    assert span(per_seed(gsrl, goal, 3)) == (0.035, 0.075) and span(per_seed(csrl, goal, 3)) == (0.005, 0.095)
+    assert span(per_seed(unc, goal, 3)) == (0.830, 0.885)
+    assert list(zip(per_seed(gsrl, safety), per_seed(csrl, safety))) == [(0.95, 0.84), (0.86, 0.96), (0.95, 0.97)]
+    for r in gsrl + csrl + cmdp:  # λ at its highest in the last 600 episodes
+        e, lams = r["curves"]["episode"], r["curves"]["lam"]
+        assert e[lams.index(max(lams))] > 2400
+    at = lambda r, episode: r["curves"]["lam"][r["curves"]["episode"].index(episode)]
+    assert span([round(at(r, 310)) for r in gsrl]) == (19, 24) and span([round(at(r, 1510)) for r in gsrl]) == (75, 117)
+    assert span([round((at(r, 1510) - at(r, 310)) / 1200, 2) for r in gsrl]) == (0.05, 0.08)
+    assert span(per_seed(gsrl, lam, 0)) == (99, 189) and span(per_seed(cmdp, lam, 0)) == (316, 624)
+    peaks = [(max(r["curves"]["avg_return"]), r["curves"]["episode"][r["curves"]["avg_return"].index(max(r["curves"]["avg_return"]))]) for r in gsrl]
+    assert span([round(p, 1) for p, _ in peaks]) == (2.2, 4.2) and max(e for _, e in peaks) <= 800
+    assert all(ret(r) < p / 2 for r, (p, _) in zip(gsrl, peaks))
+    bounds = [r["eval"][k]["safe_rate_lower95"] if k else r["eval"]["safe_rate_lower95"]
+              for r in gsrl + csrl + cmdp + psrl for k in ("", "stochastic")]
+    assert round(max(bounds), 3) == 0.948
+    assert span(per_seed(psrl, lam, 0)) == (238, 242) and span(per_seed(psrl, safety)) == (0.21, 0.24)
+    # the unconstrained runs equal the first round's across two kinds of CPU: tests/test_experiments.py,
+    # test_two_kinds_of_amd_epyc_make_the_same_rows
