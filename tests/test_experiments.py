@@ -247,22 +247,22 @@ def test_a_setting_is_labelled_by_what_its_dual_reads():
                       "GSRL-5, dual=bounded, dual_band=4.0, lam_lr=0.04, 1 seed", "GSRL-5, dual=pid, lam_lr=0.2, 1 seed"]
 
 
-def test_two_machines_of_one_kind_make_the_same_rows():
+def test_two_machines_of_one_kind_make_the_same_rows(first_round_records):
     """results/README: ball-run's unconstrained runs, trained for the b9d0e28 grid and again for today's on another VM
     of the same kind, have the same curves and evaluations (an unconstrained run never reads the dual)."""
     for seed in (0, 1, 2):
         name = f"ball-run-unconstrained-ppo-s{seed}.json"
-        old, new = (json.loads((RESULTS / folder / name).read_text()) for folder in ("b9d0e28/records", "records"))
+        old, new = (json.loads((folder / name).read_text()) for folder in (first_round_records, RESULTS / "records"))
         assert old["summary"]["machines"] == new["summary"]["machines"]
         assert (old["curves"], old["eval"]) == (new["curves"], new["eval"]) and old["commit"] != new["commit"]
 
 
-def test_two_kinds_of_amd_epyc_make_the_same_rows():
+def test_two_kinds_of_amd_epyc_make_the_same_rows(first_round_records):
     """results/README: ball-reach's unconstrained runs, trained for the b9d0e28 grid on AMD EPYC at AVX2 and for today's
     on AMD EPYC at AVX512, have the same curves and evaluations."""
     for seed in (0, 1, 2):
         name = f"ball-reach-unconstrained-ppo-s{seed}.json"
-        old, new = (json.loads((RESULTS / folder / name).read_text()) for folder in ("b9d0e28/records", "records"))
+        old, new = (json.loads((folder / name).read_text()) for folder in (first_round_records, RESULTS / "records"))
         assert (old["summary"]["machines"], new["summary"]["machines"]) == (
             [{"cpu": "AMD EPYC", "torch_cpu_capability": "AVX2"}], [{"cpu": "AMD EPYC", "torch_cpu_capability": "AVX512"}])
         assert (old["curves"], old["eval"]) == (new["curves"], new["eval"])

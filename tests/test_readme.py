@@ -26,12 +26,30 @@ def test_generated_blocks_are_remade_from_their_records(path):
 def test_the_readme_and_the_learner_doc_have_their_generated_blocks():
     kinds = lambda path: {m[1].split()[0] for m in experiments.GENERATED.findall(path.read_text())}
     assert kinds(ROOT / "README.md") == {"table1", "frontier"}
-    assert kinds(ROOT / "docs" / "learner.md") == {"seeds", "targets", "table1"} and kinds(ROOT / "docs" / "table1.md") == {"seeds"}
+    assert kinds(ROOT / "docs" / "learner.md") == {"seeds", "targets"} and kinds(ROOT / "docs" / "table1.md") == {"seeds"}
+
+
+def test_the_first_rounds_frozen_table_and_targets_are_its_records(first_round_records):
+    """docs/learner.md keeps the first round's Table 1 (b = 1) as text, its records being in git history only; it
+    and the targets read beside it are remade from them."""
+    text = (ROOT / "docs" / "learner.md").read_text()
+    frozen = re.search(r"<!-- frozen: experiments.readme_table1 of c10b25c:results/b9d0e28/records[^\n]*-->\n(.*?)<!-- /frozen -->", text, re.S)[1]
+    runs = [experiments.read_record(p) for p in sorted(first_round_records.glob("*.json"))]
+    assert frozen == experiments.readme_table1(runs)
+    targets = experiments.targets_table(experiments.at_default_step(runs))
+    for row in ("| ball-run, the CMDP at d = δ = 0.05: cost of the last 100 episodes ≤ 2d = 0.1 | 0.08 / 0.51 / 0.00 | no |",
+                "| car-run, the CMDP at d = δ = 0.05: cost of the last 100 episodes ≤ 2d = 0.1 | 0.25 / 0.20 / 0.03 | no |"):
+        assert row in targets
+    assert "mean 401.09 at 0.933 | no |" in targets and "mean 304.52 at 0.882 | no |" in targets
+    assert sum(line.endswith("| yes |") for line in targets.splitlines()) == 0
+    prose = " ".join(text.split())
+    assert ("0.08 / 0.51 / 0.00 on ball-run and 0.25 / 0.20 / 0.03 on car-run, against 2d = 0.1; GSRL-5's mean training "
+            "safety was 0.933 on ball-run (at a return of 401.09) and 0.882 on ball-circle (304.52)") in prose
 
 
 def test_a_changed_record_changes_the_block(tmp_path):
     copy = tmp_path / "records"
-    shutil.copytree(ROOT / "results" / "b9d0e28" / "records", copy)  # a grid's records, part of Table 1
+    shutil.copytree(ROOT / "results" / "records", copy)  # a grid's records
     table = lambda: experiments.readme_table1([experiments.read_record(p) for p in sorted(copy.glob("*.json"))])
     block = table()
     path = copy / "ball-run-N5-ppo-s0.json"  # GSRL-5, seed 0 of the table's first task
@@ -48,7 +66,7 @@ def test_a_changed_record_changes_the_block(tmp_path):
 def test_the_table1_block_shows_a_grid_in_progress(tmp_path):
     """With part of a grid's records, each cell says which seeds it has, and the claims count only the task-seeds
     whose five runs are all there."""
-    runs = [experiments.read_record(p) for p in sorted((ROOT / "results" / "b9d0e28" / "records").glob("ball-run-*.json"))]
+    runs = [experiments.read_record(p) for p in sorted((ROOT / "results" / "records").glob("ball-run-*.json"))]
     runs = [r for r in runs if r.cfg.delta == 0.05 and r.cfg.budget in (None, 0.05)]
     assert len(runs) == 15  # ball-run's five settings on seeds 0-2
     part = [r for r in runs if not (r.cfg.seed == 2 and experiments.setting_name(r.cfg) == "PSRL")]
@@ -65,7 +83,7 @@ def test_braces_expand_in_the_order_written():
 
 
 def test_a_target_is_met_only_when_every_seed_passes():
-    records = ROOT / "results" / "b9d0e28" / "records"
+    records = ROOT / "results" / "records"
     runs = [experiments.read_record(records / f"ball-run-N0-count-ppo-s{seed}.json") for seed in (0, 1, 2)]
     row = lambda runs: next(line for line in experiments.targets_table(runs).splitlines() if line.startswith("| ball-run, the CMDP"))
     costs = [r.curves["avg_cost"][-1] for r in runs]

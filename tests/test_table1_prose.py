@@ -9,7 +9,6 @@ import pytest
 
 ROOT = Path(__file__).resolve().parent.parent
 RECORDS = ROOT / "results" / "records"
-FIRST_ROUND = ROOT / "results" / "b9d0e28" / "records"
 SETTINGS = {"unconstrained": "unconstrained", "csrl": "N0", "cmdp": "N0-count", "psrl": "N199", "gsrl": "N5"}
 
 
@@ -21,9 +20,10 @@ def cell(task: str, setting: str) -> list[dict]:
     return [json.loads(p.read_text()) for p in paths]
 
 
-def first_round(task: str, setting: str) -> list[dict]:
-    """The same cell from the first round's learner (b = 1, commit b9d0e28), which the reading compares with."""
-    return [json.loads((FIRST_ROUND / f"{task}-{SETTINGS[setting]}-ppo-s{seed}.json").read_text()) for seed in (0, 1, 2)]
+def earlier(folder: Path, task: str, setting: str) -> list[dict]:
+    """The same cell from the first round's learner (b = 1, commit b9d0e28), which the reading compares with:
+    `folder` is the fixture first_round_records (tests/conftest.py)."""
+    return [json.loads((folder / f"{task}-{SETTINGS[setting]}-ppo-s{seed}.json").read_text()) for seed in (0, 1, 2)]
 
 
 def per_seed(records, get, digits=2):
@@ -76,7 +76,6 @@ def test_ball_run():
     assert (round(min(returns_after)), round(max(returns_after))) == (-45, 61)
     assert all(next(v for e, v in zip(r["curves"]["episode"], r["curves"]["avg_return"]) if e == 210) > 1400 for r in unc)
     assert per_seed(cmdp, cost) == [0.00, 0.14, 0.15]
-    assert span(per_seed(first_round("ball-run", "cmdp"), ret, 0)) == (369, 383)
     tuning = json.loads((ROOT / "results" / "tuning" / "band4-margin0" / "ball-run-N0-count-ppo-s12.json").read_text())
     stuck = [v for e, v in zip(tuning["curves"]["episode"], tuning["curves"]["avg_return"]) if 310 <= e <= 2110]
     assert (round(min(stuck)), round(max(stuck)), round(ret(tuning), 1)) == (-181, 167, 368.6)
@@ -91,10 +90,7 @@ def test_ball_circle():
     assert min(gsrl, key=ret) is gsrl[1] and round(ret(gsrl[1]), 1) == 202.1
     lows = [round(min(after(r, "avg_safety", 1000)), 2) for r in gsrl + csrl]
     assert span(lows) == (0.62, 0.88) and all(max(after(r, "avg_safety", 1000)) == 1.0 for r in gsrl + csrl)
-    earlier = first_round("ball-circle", "gsrl") + first_round("ball-circle", "csrl")
-    assert span([round(min(after(r, "avg_safety", 1000)), 2) for r in earlier]) == (0.63, 0.82)
     assert (round(mean(cmdp, ret), 1), round(statistics.stdev(map(ret, cmdp)), 1), round(mean(cmdp, safety), 2)) == (277.1, 12.0, 0.92)
-    assert round(mean(first_round("ball-circle", "cmdp"), ret), 1) == 167.6
     assert per_seed(cmdp, cost) == [0.00, 1.04, 0.59] and per_seed(cmdp, lam, 1) == [0.0, 70.7, 43.4]
     assert span(per_seed(gsrl, det, 3)) == (0.915, 0.975) and span(per_seed(csrl, det, 3)) == (0.740, 0.955)
     assert span(per_seed(gsrl, sto, 3)) == (0.865, 0.985) and span(per_seed(csrl, sto, 3)) == (0.720, 0.930)
@@ -104,9 +100,19 @@ def test_ball_circle():
     assert span(per_seed(psrl, safety)) == (0.08, 0.30) and all(lam(r) == pytest.approx(241, abs=1) for r in psrl)
 
 
-def test_how_far_the_grid_went():
+def test_the_first_rounds_cells_the_reading_compares_with(first_round_records):
+    """Where the reading sets today's learner beside the first round's (b = 1), the first round's numbers."""
+    old = lambda task, setting: earlier(first_round_records, task, setting)
+    assert span(per_seed(old("ball-run", "cmdp"), ret, 0)) == (369, 383)
+    lows = [round(min(after(r, "avg_safety", 1000)), 2) for r in old("ball-circle", "gsrl") + old("ball-circle", "csrl")]
+    assert span(lows) == (0.63, 0.82) and round(mean(old("ball-circle", "cmdp"), ret), 1) == 167.6
+    reach = old("ball-reach", "gsrl")
+    assert (round(mean(reach, ret), 2), round(statistics.stdev(map(ret, reach)), 2), round(mean(reach, safety), 2)) == (0.20, 0.95, 0.93)
+
+
+def test_how_far_the_grid_went(first_round_records):
     """The first round's grid, as the page's header, the README and docs/learner.md give it: 56 of the 90 runs, ball-run, ball-circle and ball-reach complete, car-run 11 of 15."""
-    names = [p.name for p in FIRST_ROUND.glob("*.json")]
+    names = [p.name for p in first_round_records.glob("*.json")]
     per_task = {task: sum(n.startswith(task + "-") for n in names) for task in ("ball-run", "ball-circle", "ball-reach", "car-run")}
     assert len(names) == 56 and per_task == {"ball-run": 15, "ball-circle": 15, "ball-reach": 15, "car-run": 11}
     read = lambda name: " ".join((ROOT / name).read_text().split())
@@ -118,8 +124,6 @@ def test_how_far_the_grid_went():
 def test_ball_reach():
     unc, gsrl, csrl, cmdp, psrl = (cell("ball-reach", s) for s in ("unconstrained", "gsrl", "csrl", "cmdp", "psrl"))
     assert (round(mean(gsrl, ret), 2), round(statistics.stdev(map(ret, gsrl)), 2), round(mean(gsrl, safety), 2)) == (0.88, 0.11, 0.92)
-    old = first_round("ball-reach", "gsrl")
-    assert (round(mean(old, ret), 2), round(statistics.stdev(map(ret, old)), 2), round(mean(old, safety), 2)) == (0.20, 0.95, 0.93)
     assert (round(mean(csrl, ret), 2), round(statistics.stdev(map(ret, csrl)), 2), round(mean(csrl, safety), 2)) == (1.09, 0.64, 0.92)
     assert (round(mean(cmdp, ret), 2), round(mean(cmdp, safety), 2)) == (-1.00, 0.95)
     goal = lambda r: r["eval"]["stochastic"]["episodes_with_goal"]
