@@ -258,10 +258,9 @@ def test_two_machines_of_one_kind_make_the_same_rows(first_round_records):
 
 
 def test_two_kinds_of_amd_epyc_make_the_same_rows(first_round_records):
-    """results/README: ball-reach's unconstrained runs, trained for the b9d0e28 grid on AMD EPYC at AVX2 and for today's
-    on AMD EPYC at AVX512, have the same curves and evaluations."""
-    for seed in (0, 1, 2):
-        name = f"ball-reach-unconstrained-ppo-s{seed}.json"
+    """results/README: ball-reach's and car-run's unconstrained runs, trained for the b9d0e28 grid on AMD EPYC at AVX2
+    and for today's on AMD EPYC at AVX512, have the same curves and evaluations."""
+    for name in (f"{task}-unconstrained-ppo-s{seed}.json" for task in ("ball-reach", "car-run") for seed in (0, 1, 2)):
         old, new = (json.loads((folder / name).read_text()) for folder in (first_round_records, RESULTS / "records"))
         assert (old["summary"]["machines"], new["summary"]["machines"]) == (
             [{"cpu": "AMD EPYC", "torch_cpu_capability": "AVX2"}], [{"cpu": "AMD EPYC", "torch_cpu_capability": "AVX512"}])
