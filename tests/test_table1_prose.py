@@ -146,3 +146,39 @@ def test_ball_reach():
     assert span(per_seed(psrl, lam, 0)) == (238, 242) and span(per_seed(psrl, safety)) == (0.21, 0.24)
     # the unconstrained runs equal the first round's across two kinds of CPU: tests/test_experiments.py,
     # test_two_kinds_of_amd_epyc_make_the_same_rows
+
+
+def test_car_run():
+    unc, gsrl, csrl, cmdp, psrl = (cell("car-run", s) for s in ("unconstrained", "gsrl", "csrl", "cmdp", "psrl"))
+    assert per_seed(gsrl, safety) == [0.88, 0.91, 0.94] and round(mean(gsrl, safety), 3) == 0.909
+    assert (round(mean(gsrl, ret), 1), round(statistics.stdev(map(ret, gsrl)), 1)) == (256.9, 2.1)
+    pid = [json.loads((ROOT / "results" / "61d6c33" / "records" / f"car-run-N5-ppo-s{seed}.json").read_text()) for seed in (0, 1, 2)]
+    assert round(mean(pid, safety), 3) == 0.952 and span(per_seed(pid, ret, 1)) == (253.1, 256.7)
+    assert (round(mean(csrl, ret), 1), round(mean(csrl, safety), 3)) == (260.1, 0.926)
+    assert [safety(g) > safety(c) for g, c in zip(gsrl, csrl)] == [False, True, False]
+    assert list(zip(per_seed(csrl, safety), per_seed(gsrl, safety))) == [(0.93, 0.88), (0.90, 0.91), (0.95, 0.94)]
+    at = lambda r, episode: r["curves"]["lam"][r["curves"]["episode"].index(episode)]
+    assert span([round(at(r, 310)) for r in gsrl]) == (13, 13) and span([round(at(r, 2510)) for r in gsrl]) == (28, 50)
+    assert span([round((at(r, 2510) - at(r, 310)) / 2200, 3) for r in gsrl]) == (0.007, 0.016)
+    peak_at = lambda r: r["curves"]["episode"][r["curves"]["lam"].index(max(r["curves"]["lam"]))]
+    assert [peak_at(r) >= 2950 for r in gsrl] == [True, False, True]
+    assert all(peak_at(r) >= 2970 for r in csrl) and span(per_seed(csrl, lam, 0)) == (73, 96)
+    assert all(peak_at(r) >= 2850 for r in cmdp) and span(per_seed(cmdp, lam, 0)) == (288, 445)
+    assert all(det(r) == 1.0 for r in gsrl + csrl + cmdp[:2]) and det(cmdp[2]) < 1.0
+    assert span(per_seed(gsrl, sto, 3)) == (0.895, 0.905) and span(per_seed(csrl, sto, 3)) == (0.920, 0.950)
+    assert all(r["eval"]["stochastic"]["safe_rate_lower95"] < 0.95 for r in gsrl + csrl + cmdp)
+    assert round(mean(cmdp, ret), 1) == 259.5 and round(statistics.stdev(map(ret, cmdp)), 1) == 2.1
+    assert per_seed(cmdp, cost) == [0.15, 0.08, 0.08]
+    unsafe_from = [next(e for e, s in zip(r["curves"]["episode"], r["curves"]["avg_safety"]) if s == 0) for r in psrl]
+    assert span(unsafe_from) == (160, 180)
+    assert all(s == 0 for r, e0 in zip(psrl, unsafe_from) for e, s in zip(r["curves"]["episode"], r["curves"]["avg_safety"]) if e >= e0)
+    assert all(round(lam(r) / 3000, 2) == 0.08 for r in psrl) and span(per_seed(psrl, lam, 0)) == (243, 243)
+    peaks = [max(r["curves"]["avg_return"]) for r in psrl]
+    peak_eps = [r["curves"]["episode"][r["curves"]["avg_return"].index(p)] for r, p in zip(psrl, peaks)]
+    assert span([round(p) for p in peaks]) == (636, 664) and span(peak_eps) == (870, 1630)
+    ends = [round(r["curves"]["avg_return"][-1]) for r in psrl]
+    low2 = round(min(after(psrl[2], "avg_return", peak_eps[2])))
+    assert ends == [196, 508, 575] and low2 == 459
+    assert all(round(ret(r)) == 683 for r in unc)
+    # the unconstrained runs equal the first round's across two kinds of CPU: tests/test_experiments.py,
+    # test_two_kinds_of_amd_epyc_make_the_same_rows
