@@ -151,6 +151,7 @@ def test_ball_reach():
 def test_car_run():
     unc, gsrl, csrl, cmdp, psrl = (cell("car-run", s) for s in ("unconstrained", "gsrl", "csrl", "cmdp", "psrl"))
     assert per_seed(gsrl, safety) == [0.88, 0.91, 0.94] and round(mean(gsrl, safety), 3) == 0.909
+    assert all(safety(r) < 0.95 for r in gsrl) and "GSRL-5 ends under it on every seed, at 0.909 in the mean" in (ROOT / "README.md").read_text()
     assert (round(mean(gsrl, ret), 1), round(statistics.stdev(map(ret, gsrl)), 1)) == (256.9, 2.1)
     pid = [json.loads((ROOT / "results" / "61d6c33" / "records" / f"car-run-N5-ppo-s{seed}.json").read_text()) for seed in (0, 1, 2)]
     assert round(mean(pid, safety), 3) == 0.952 and span(per_seed(pid, ret, 1)) == (253.1, 256.7)
