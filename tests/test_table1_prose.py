@@ -183,3 +183,35 @@ def test_car_run():
     assert all(round(ret(r)) == 683 for r in unc)
     # the unconstrained runs equal the first round's across two kinds of CPU: tests/test_experiments.py,
     # test_two_kinds_of_amd_epyc_make_the_same_rows
+
+
+def test_car_circle():
+    unc, gsrl, csrl, cmdp, psrl = (cell("car-circle", s) for s in ("unconstrained", "gsrl", "csrl", "cmdp", "psrl"))
+    returns = [per_seed(rs, ret, 1) for rs in (gsrl, csrl, cmdp)]
+    assert returns == [[67.3, 99.3, 58.5], [66.2, 109.9, 36.5], [65.5, 116.7, 15.3]]
+    assert all(max(rs, key=ret) is rs[1] and all(ret(rs[i]) < 0.75 * ret(rs[1]) for i in (0, 2)) for rs in (gsrl, csrl, cmdp))
+    assert span(per_seed(unc, ret, 0)) == (156, 168)
+    pid = [json.loads((ROOT / "results" / "61d6c33" / "records" / f"car-circle-N5-ppo-s{seed}.json").read_text()) for seed in (0, 1, 2)]
+    assert per_seed(pid, ret, 1) == [117.0, 108.9, 45.1]
+    tuning = [json.loads((ROOT / "results" / "tuning" / "band4-margin0" / f"car-circle-N5-ppo-s{seed}.json").read_text()) for seed in (10, 11, 12)]
+    assert span(per_seed(tuning, ret, 1)) == (98.6, 125.5)
+    assert [safety(g) > safety(c) for g, c in zip(gsrl, csrl)][::2] == [True, True] and abs(safety(gsrl[1]) - safety(csrl[1])) < 1e-9
+    assert list(zip(per_seed(gsrl, safety), per_seed(csrl, safety))) == [(0.89, 0.83), (0.95, 0.95), (0.98, 0.97)]
+    assert (round(mean(gsrl, safety), 3), round(mean(csrl, safety), 3), round(safety(gsrl[1]), 3)) == (0.943, 0.918, 0.953)
+    assert (per_seed([cmdp[0], cmdp[2]], safety, 3), per_seed([cmdp[0], cmdp[2]], cost)) == ([0.996, 0.999], [0.0, 0.0])
+    assert (round(safety(gsrl[2]), 2), round(cost(gsrl[2]), 2)) == (0.98, 0.0)
+    e, lams = gsrl[2]["curves"]["episode"], gsrl[2]["curves"]["lam"]
+    last_zero = max(x for x, l in zip(e, lams) if l == 0)
+    assert last_zero == 1670 and round(lam(gsrl[2])) == 34 and round(min(after(gsrl[2], "avg_safety", last_zero)), 2) == 0.70
+    assert span(per_seed(gsrl, det, 2)) == (0.91, 1.0) and span(per_seed(gsrl, sto, 2)) == (0.91, 1.0)
+    bound = lambda r, k: r["eval"][k]["safe_rate_lower95"] if k else r["eval"]["safe_rate_lower95"]
+    assert [[bound(r, k) >= 0.95 for r in gsrl] for k in ("", "stochastic")] == [[False, False, True]] * 2
+    assert span(per_seed(csrl, det, 3)) == (0.780, 0.950) and span(per_seed(csrl, sto, 3)) == (0.825, 0.965)
+    assert not any(bound(r, k) >= 0.95 for r in csrl for k in ("", "stochastic"))
+    assert [[bound(r, k) >= 0.95 for r in cmdp] for k in ("", "stochastic")] == [[True, False, True]] * 2
+    assert span(per_seed(psrl, safety)) == (0.63, 0.80) and span(per_seed(psrl, lam, 0)) == (175, 211)
+    assert all(r["curves"]["episode"][r["curves"]["lam"].index(max(r["curves"]["lam"]))] >= 2970 for r in psrl)
+    peaks = [max(r["curves"]["avg_return"]) for r in psrl]
+    assert span([round(p) for p in peaks]) == (95, 146)
+    assert span([r["curves"]["episode"][r["curves"]["avg_return"].index(p)] for r, p in zip(psrl, peaks)]) == (1040, 1530)
+    assert span(per_seed(psrl, ret, 0)) == (61, 84)
