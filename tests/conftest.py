@@ -1,4 +1,5 @@
 """Fixtures that several test files share."""
+import io
 import subprocess
 import tarfile
 from pathlib import Path
@@ -18,7 +19,6 @@ def first_round_records(tmp_path_factory) -> Path:
     archive = subprocess.run(["git", "-C", str(ROOT), "archive", "--format=tar", commit, folder], capture_output=True)
     if archive.returncode != 0:
         pytest.skip(f"this clone has no commit {commit}, whose tree holds {folder}")
-    (out / "records.tar").write_bytes(archive.stdout)
-    with tarfile.open(out / "records.tar") as tar:
+    with tarfile.open(fileobj=io.BytesIO(archive.stdout)) as tar:
         tar.extractall(out, filter="data")
     return out / folder

@@ -12,18 +12,13 @@ RECORDS = ROOT / "results" / "records"
 SETTINGS = {"unconstrained": "unconstrained", "csrl": "N0", "cmdp": "N0-count", "psrl": "N199", "gsrl": "N5"}
 
 
-def cell(task: str, setting: str) -> list[dict]:
-    """The three seeds' records of one Table 1 cell; the test is skipped while the grid has not made them all."""
-    paths = [RECORDS / f"{task}-{SETTINGS[setting]}-ppo-s{seed}.json" for seed in (0, 1, 2)]
+def cell(task: str, setting: str, folder: Path = RECORDS, seeds=(0, 1, 2)) -> list[dict]:
+    """The seeds' records of one Table 1 cell in `folder` (today's grid by default; the first round's is the fixture
+    first_round_records, tests/conftest.py); the test is skipped while the grid has not made them all."""
+    paths = [folder / f"{task}-{SETTINGS[setting]}-ppo-s{seed}.json" for seed in seeds]
     if not all(p.exists() for p in paths):
         pytest.skip(f"{task}'s {setting} records are not all in yet")
     return [json.loads(p.read_text()) for p in paths]
-
-
-def earlier(folder: Path, task: str, setting: str) -> list[dict]:
-    """The same cell from the first round's learner (b = 1, commit b9d0e28), which the reading compares with:
-    `folder` is the fixture first_round_records (tests/conftest.py)."""
-    return [json.loads((folder / f"{task}-{SETTINGS[setting]}-ppo-s{seed}.json").read_text()) for seed in (0, 1, 2)]
 
 
 def per_seed(records, get, digits=2):
@@ -102,7 +97,7 @@ def test_ball_circle():
 
 def test_the_first_rounds_cells_the_reading_compares_with(first_round_records):
     """Where the reading sets today's learner beside the first round's (b = 1), the first round's numbers."""
-    old = lambda task, setting: earlier(first_round_records, task, setting)
+    old = lambda task, setting: cell(task, setting, first_round_records)
     assert span(per_seed(old("ball-run", "cmdp"), ret, 0)) == (369, 383)
     lows = [round(min(after(r, "avg_safety", 1000)), 2) for r in old("ball-circle", "gsrl") + old("ball-circle", "csrl")]
     assert span(lows) == (0.63, 0.82) and round(mean(old("ball-circle", "cmdp"), ret), 1) == 167.6
@@ -153,7 +148,7 @@ def test_car_run():
     assert per_seed(gsrl, safety) == [0.88, 0.91, 0.94] and round(mean(gsrl, safety), 3) == 0.909
     assert all(safety(r) < 0.95 for r in gsrl) and "GSRL-5 ends under it on every seed, at 0.909 in the mean" in (ROOT / "README.md").read_text()
     assert (round(mean(gsrl, ret), 1), round(statistics.stdev(map(ret, gsrl)), 1)) == (256.9, 2.1)
-    pid = [json.loads((ROOT / "results" / "61d6c33" / "records" / f"car-run-N5-ppo-s{seed}.json").read_text()) for seed in (0, 1, 2)]
+    pid = cell("car-run", "gsrl", ROOT / "results" / "61d6c33" / "records")
     assert round(mean(pid, safety), 3) == 0.952 and span(per_seed(pid, ret, 1)) == (253.1, 256.7)
     assert (round(mean(csrl, ret), 1), round(mean(csrl, safety), 3)) == (260.1, 0.926)
     assert [safety(g) > safety(c) for g, c in zip(gsrl, csrl)] == [False, True, False]
@@ -191,9 +186,9 @@ def test_car_circle():
     assert returns == [[67.3, 99.3, 58.5], [66.2, 109.9, 36.5], [65.5, 116.7, 15.3]]
     assert all(max(rs, key=ret) is rs[1] and all(ret(rs[i]) < 0.75 * ret(rs[1]) for i in (0, 2)) for rs in (gsrl, csrl, cmdp))
     assert span(per_seed(unc, ret, 0)) == (156, 168)
-    pid = [json.loads((ROOT / "results" / "61d6c33" / "records" / f"car-circle-N5-ppo-s{seed}.json").read_text()) for seed in (0, 1, 2)]
+    pid = cell("car-circle", "gsrl", ROOT / "results" / "61d6c33" / "records")
     assert per_seed(pid, ret, 1) == [117.0, 108.9, 45.1]
-    tuning = [json.loads((ROOT / "results" / "tuning" / "band4-margin0" / f"car-circle-N5-ppo-s{seed}.json").read_text()) for seed in (10, 11, 12)]
+    tuning = cell("car-circle", "gsrl", ROOT / "results" / "tuning" / "band4-margin0", seeds=(10, 11, 12))
     assert span(per_seed(tuning, ret, 1)) == (98.6, 125.5)
     assert [safety(g) > safety(c) for g, c in zip(gsrl, csrl)][::2] == [True, True] and abs(safety(gsrl[1]) - safety(csrl[1])) < 1e-9
     assert list(zip(per_seed(gsrl, safety), per_seed(csrl, safety))) == [(0.89, 0.83), (0.95, 0.95), (0.98, 0.97)]
