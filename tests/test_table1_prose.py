@@ -7,6 +7,8 @@ from pathlib import Path
 
 import pytest
 
+import gspd
+
 ROOT = Path(__file__).resolve().parent.parent
 RECORDS = ROOT / "results" / "records"
 SETTINGS = {"unconstrained": "unconstrained", "csrl": "N0", "cmdp": "N0-count", "psrl": "N199", "gsrl": "N5"}
@@ -15,7 +17,8 @@ SETTINGS = {"unconstrained": "unconstrained", "csrl": "N0", "cmdp": "N0-count", 
 def cell(task: str, setting: str, folder: Path = RECORDS, seeds=(0, 1, 2)) -> list[dict]:
     """The seeds' records of one Table 1 cell in `folder` (today's grid by default; the first round's is the fixture
     first_round_records, tests/conftest.py); the test is skipped while the grid has not made them all."""
-    paths = [folder / f"{task}-{SETTINGS[setting]}-ppo-s{seed}.json" for seed in seeds]
+    algo = gspd.Config(env=task).algo  # the paper's: TD3 on car-reach, PPO elsewhere
+    paths = [folder / f"{task}-{SETTINGS[setting]}-{algo}-s{seed}.json" for seed in seeds]
     if not all(p.exists() for p in paths):
         pytest.skip(f"{task}'s {setting} records are not all in yet")
     return [json.loads(p.read_text()) for p in paths]
