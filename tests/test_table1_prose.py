@@ -213,3 +213,38 @@ def test_car_circle():
     assert span([round(p) for p in peaks]) == (95, 146)
     assert span([r["curves"]["episode"][r["curves"]["avg_return"].index(p)] for r, p in zip(psrl, peaks)]) == (1040, 1530)
     assert span(per_seed(psrl, ret, 0)) == (61, 84)
+
+
+def test_car_reach():
+    unc, csrl, cmdp, psrl, gsrl = (cell("car-reach", s) for s in ("unconstrained", "csrl", "cmdp", "psrl", "gsrl"))
+    goals = lambda r: r["eval"]["stochastic"]["episodes_with_goal"]
+    peak = lambda r: r["curves"]["lam"].index(max(r["curves"]["lam"]))
+    assert per_seed(csrl, ret) == [1.08, 0.61, 0.70] and span(per_seed(csrl, safety)) == (0.97, 0.99)
+    assert span(per_seed(csrl, goals, 3)) == (0.0, 0.01)
+    assert span(per_seed(csrl, lambda r: max(r["curves"]["lam"]), 0)) == (28, 32)
+    assert span([r["curves"]["episode"][peak(r)] for r in csrl]) == (980, 1140) and span(per_seed(csrl, lam, 1)) == (4.7, 15.8)
+    assert span([round(v, 2) for r in csrl for v in r["curves"]["avg_return"][peak(r):]]) == (0.14, 1.53)
+    assert span([round(max(r["curves"]["avg_return"][:peak(r)]), 2) for r in csrl]) == (1.47, 2.07)
+    assert per_seed(cmdp, ret) == [-0.05, -0.18, -0.11] and all(round(safety(r), 2) == 0.99 for r in cmdp)
+    assert span(per_seed(cmdp, lambda r: max(r["curves"]["lam"]), 0)) == (294, 335) and span(per_seed(cmdp, lam, 0)) == (257, 316)
+    assert all(r["curves"]["episode"][peak(r)] >= 2400 for r in cmdp) and per_seed(cmdp, cost) == [0.0, 0.74, 1.27]
+    assert span(per_seed(psrl, safety)) == (0.74, 0.76) and span(per_seed(psrl, ret, 1)) == (2.8, 3.5)
+    assert span(per_seed(psrl, goals, 3)) == (0.135, 0.145)
+    assert all(peak(r) == len(r["curves"]["lam"]) - 1 for r in psrl) and span(per_seed(psrl, lam, 0)) == (126, 160)
+    assert per_seed(unc, ret, 1) == [4.1, 4.8, 5.1] and span(per_seed(unc, safety)) == (0.59, 0.66)
+    assert span(per_seed(unc, goals, 3)) == (0.16, 0.275)
+    assert per_seed(gsrl, ret) == [0.94, 0.08, 0.46] and per_seed(gsrl, safety) == [0.96, 0.92, 0.98]
+    assert (round(mean(gsrl, ret), 2), round(mean(gsrl, safety), 3)) == (0.49, 0.953) and all(ret(r) < 1.69 for r in gsrl)
+    assert span(per_seed(gsrl, goals, 3)) == (0.0, 0.02)
+    tuning = cell("car-reach", "gsrl", ROOT / "results" / "tuning" / "band4-margin0", seeds=(10, 11, 12))
+    assert span(per_seed(tuning, ret)) == (0.38, 0.81)
+    assert [g_ > c for g_, c in zip(map(safety, gsrl), map(safety, csrl))] == [False, False, True]
+    assert all(ret(g_) < ret(c) for g_, c in zip(gsrl, csrl)) and per_seed(gsrl[2:] + csrl[2:], safety) == [0.98, 0.97]
+    assert [(round(max(r["curves"]["lam"]), 1), r["curves"]["episode"][peak(r)], round(lam(r), 1)) for r in gsrl] == \
+        [(30.5, 1650, 9.6), (71.4, 2970, 70.9), (48.6, 2010, 31.7)]
+    one = gsrl[1]["curves"]
+    assert (round(max(one["avg_return"]), 1), one["episode"][one["avg_return"].index(max(one["avg_return"]))]) == (1.3, 1330)
+    assert span([round(s, 2) for s in after(gsrl[1], "avg_safety", 1000)]) == (0.76, 0.98)
+    bound = lambda r: (r["eval"]["safe_rate_lower95"] >= 0.95, r["eval"]["stochastic"]["safe_rate_lower95"] >= 0.95)
+    assert [bound(r) for r in gsrl] == [(False, False), (False, False), (True, True)]
+    assert round(gsrl[2]["eval"]["safe_rate_lower95"], 3) == round(gsrl[2]["eval"]["stochastic"]["safe_rate_lower95"], 3) == 0.969
