@@ -116,7 +116,7 @@ def test_how_far_the_grid_went(first_round_records):
     read = lambda name: " ".join((ROOT / name).read_text().split())
     assert "the bounded dual with b = 1 (commit `b9d0e28`, 56 of the 90 runs)" in read("docs/table1.md")
     assert ("56 of Table 1's 90 records, ball-run, ball-circle and ball-reach complete, car-run 11 of 15" in read("docs/learner.md")
-            and "has 56 of Table 1's records" in read("docs/learner.md") and "has 56 of Table 1's 90 records" in read("README.md"))
+            and "has 56 of Table 1's records" in read("docs/learner.md") and "made 56 of Table 1's 90 records" in read("README.md"))
 
 
 def test_ball_reach():
@@ -248,3 +248,14 @@ def test_car_reach():
     bound = lambda r: (r["eval"]["safe_rate_lower95"] >= 0.95, r["eval"]["stochastic"]["safe_rate_lower95"] >= 0.95)
     assert [bound(r) for r in gsrl] == [(False, False), (False, False), (True, True)]
     assert round(gsrl[2]["eval"]["safe_rate_lower95"], 3) == round(gsrl[2]["eval"]["stochastic"]["safe_rate_lower95"], 3) == 0.969
+
+
+def test_the_readmes_reading_of_gsrl5_against_its_target():
+    tasks = ("ball-run", "ball-circle", "ball-reach", "car-run", "car-circle", "car-reach")
+    mean_safety = {t: mean(cell(t, "gsrl"), safety) for t in tasks}
+    assert [t for t in tasks if mean_safety[t] >= 0.95] == ["ball-run", "ball-circle", "car-reach"]
+    assert [round(mean_safety[t], 2) for t in ("ball-reach", "car-run", "car-circle")] == [0.92, 0.91, 0.94]
+    car_reach = cell("car-reach", "gsrl")
+    assert round(mean(car_reach, ret), 2) == 0.49 and all(ret(r) < 1.69 for r in car_reach)
+    table1 = [cell(t, s) for t in tasks for s in SETTINGS]  # every cell's three seeds, so results/README's "all in" holds
+    assert sum(map(len, table1)) == 90 and "Table 1's 90 are all in" in (ROOT / "results" / "README.md").read_text()
