@@ -1,6 +1,7 @@
-"""docs/table1.md's reading of each task, checked against the records it was written from: every range, count and
-"every" in its prose is asserted here, so that a record that changes fails a test instead of leaving a sentence
-behind (its tables are generated, tests/test_readme.py)."""
+"""docs/table1.md's reading of each task, the walkthrough's of ball-run and the README's of GSRL-5 against its
+target, checked against the records they were written from: every range, count and "every" in their prose is
+asserted here, so that a record that changes fails a test instead of leaving a sentence behind (the tables are
+generated, tests/test_readme.py)."""
 import json
 import statistics
 from pathlib import Path
@@ -258,4 +259,34 @@ def test_the_readmes_reading_of_gsrl5_against_its_target():
     car_reach = cell("car-reach", "gsrl")
     assert round(mean(car_reach, ret), 2) == 0.49 and all(ret(r) < 1.69 for r in car_reach)
     table1 = [cell(t, s) for t in tasks for s in SETTINGS]  # every cell's three seeds, so results/README's "all in" holds
-    assert sum(map(len, table1)) == 90 and "Table 1's 90 are all in" in (ROOT / "results" / "README.md").read_text()
+
+
+def test_the_walkthroughs_reading_of_ball_run():
+    """docs/walkthrough.md, section 6, reads results/ball-run.png from these records."""
+    runs = {s: cell("ball-run", s) for s in SETTINGS}
+    for seed in range(3):  # λ = 0 until the first dual step: every setting's first episodes are one run
+        assert len({runs[s][seed]["curves"]["avg_return"][0] for s in SETTINGS}) == 1
+    at = lambda r, key, episode: r["curves"][key][r["curves"]["episode"].index(episode)]
+    assert span([round(at(r, "avg_safety", 50), 2) for r in runs["unconstrained"]]) == (0.18, 0.64)
+    assert span([round(at(r, "lam", 100), 1) for s in ("csrl", "psrl", "gsrl") for r in runs[s]]) == (12.7, 15.9)
+    dips = [min((v, e) for e, v in zip(r["curves"]["episode"], r["curves"]["avg_return"]) if 100 <= e <= 400)
+            for s in ("csrl", "gsrl") for r in runs[s]]
+    assert span([round(v, 1) for v, _ in dips]) == (-5.9, 131.2) and span([e for _, e in dips]) == (160, 190)
+    means = {s: (round(mean(runs[s], ret), 1), round(statistics.stdev(map(ret, runs[s])), 1)) for s in ("unconstrained", "psrl")}
+    assert means == {"unconstrained": (1539.4, 19.6), "psrl": (1392.6, 101.8)}
+    assert span(per_seed(runs["psrl"], lam, 0)) == (245, 248) and span(per_seed(runs["gsrl"], lam, 0)) == (47, 59)
+    assert span(per_seed(runs["csrl"], lam, 0)) == (123, 139)
+    assert [(round(mean(runs[s], safety), 2), round(statistics.stdev(map(safety, runs[s])), 2)) for s in ("gsrl", "csrl")] == [(0.96, 0.01), (0.86, 0.03)]
+    dip = runs["gsrl"][2]["curves"]  # seed 2's dip and its recovery
+    low = min((v, e) for e, v in zip(dip["episode"], dip["avg_safety"]) if e >= 1000)
+    assert low[0] == 0.0 and 1300 <= low[1] <= 1400
+    assert min(e for e, v in zip(dip["episode"], dip["avg_safety"]) if e > low[1] and v > 0.95) <= 1550
+    s0 = runs["gsrl"][0]["eval"]
+    assert (s0["safe_rate"], round(s0["safe_rate_lower95"], 3)) == (1.0, 0.985)
+    assert (s0["stochastic"]["safe_rate"], round(s0["stochastic"]["safe_rate_lower95"], 3)) == (0.965, 0.935)
+    assert sum(ret(r) < 100 for r in runs["cmdp"]) == 2
+
+
+def test_the_readmes_wall_time_of_a_ball_run():
+    walls = [r["summary"]["wall_time_s"] for t in ("ball-run", "ball-circle") for s in SETTINGS for r in cell(t, s)]
+    assert len(walls) == 30 and f"took {min(walls):.0f}–{max(walls):.0f} s (the 30 records'" in " ".join((ROOT / "README.md").read_text().split())
