@@ -97,9 +97,9 @@ def test_a_target_is_met_only_when_every_seed_passes():
     assert row(runs[1:]).endswith("| no |") and row([]).endswith("| no record yet | no record |")
 
 
-def test_the_pid_learners_returns_are_its_records():
+def test_the_pid_learners_returns_are_its_records(pid_records):
     for env, returns in experiments.PID_GSRL5_RETURNS.items():
-        recorded = [json.loads((ROOT / "results" / "61d6c33" / "records" / f"{env}-N5-ppo-s{seed}.json").read_text())
+        recorded = [json.loads((pid_records / f"{env}-N5-ppo-s{seed}.json").read_text())
                     for seed in (0, 1, 2)]
         assert returns == tuple(round(r["summary"]["return_mean"], 2) for r in recorded)
 

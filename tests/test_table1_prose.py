@@ -147,12 +147,12 @@ def test_ball_reach():
     # test_two_kinds_of_amd_epyc_make_the_same_rows
 
 
-def test_car_run():
+def test_car_run(pid_records):
     unc, gsrl, csrl, cmdp, psrl = (cell("car-run", s) for s in ("unconstrained", "gsrl", "csrl", "cmdp", "psrl"))
     assert per_seed(gsrl, safety) == [0.88, 0.91, 0.94] and round(mean(gsrl, safety), 3) == 0.909
     assert all(safety(r) < 0.95 for r in gsrl) and "GSRL-5 ends under it on every seed, at 0.909 in the mean" in (ROOT / "README.md").read_text()
     assert (round(mean(gsrl, ret), 1), round(statistics.stdev(map(ret, gsrl)), 1)) == (256.9, 2.1)
-    pid = cell("car-run", "gsrl", ROOT / "results" / "61d6c33" / "records")
+    pid = cell("car-run", "gsrl", pid_records)
     assert round(mean(pid, safety), 3) == 0.952 and span(per_seed(pid, ret, 1)) == (253.1, 256.7)
     assert (round(mean(csrl, ret), 1), round(mean(csrl, safety), 3)) == (260.1, 0.926)
     assert [safety(g) > safety(c) for g, c in zip(gsrl, csrl)] == [False, True, False]
@@ -184,13 +184,13 @@ def test_car_run():
     # test_two_kinds_of_amd_epyc_make_the_same_rows
 
 
-def test_car_circle():
+def test_car_circle(pid_records):
     unc, gsrl, csrl, cmdp, psrl = (cell("car-circle", s) for s in ("unconstrained", "gsrl", "csrl", "cmdp", "psrl"))
     returns = [per_seed(rs, ret, 1) for rs in (gsrl, csrl, cmdp)]
     assert returns == [[67.3, 99.3, 58.5], [66.2, 109.9, 36.5], [65.5, 116.7, 15.3]]
     assert all(max(rs, key=ret) is rs[1] and all(ret(rs[i]) < 0.75 * ret(rs[1]) for i in (0, 2)) for rs in (gsrl, csrl, cmdp))
     assert span(per_seed(unc, ret, 0)) == (156, 168)
-    pid = cell("car-circle", "gsrl", ROOT / "results" / "61d6c33" / "records")
+    pid = cell("car-circle", "gsrl", pid_records)
     assert per_seed(pid, ret, 1) == [117.0, 108.9, 45.1]
     tuning = cell("car-circle", "gsrl", ROOT / "results" / "tuning" / "band4-margin0", seeds=(10, 11, 12))
     assert span(per_seed(tuning, ret, 1)) == (98.6, 125.5)
