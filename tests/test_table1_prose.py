@@ -290,3 +290,49 @@ def test_the_walkthroughs_reading_of_ball_run():
 def test_the_readmes_wall_time_of_a_ball_run():
     walls = [r["summary"]["wall_time_s"] for t in ("ball-run", "ball-circle") for s in SETTINGS for r in cell(t, s)]
     assert len(walls) == 30 and f"took {min(walls):.0f}–{max(walls):.0f} s (the 30 records'" in " ".join((ROOT / "README.md").read_text().split())
+
+
+FRONTIER = {"gsrl": ("N5-delta{:g}", "N5"), "csrl": ("N0-delta{:g}", "N0"), "cmdp": ("N0-count-d{:g}", "N0-count")}
+
+
+def frontier(task: str, method: str) -> dict[float, list[dict]]:
+    """One method's frontier on `task`, by target (δ, or the CMDP's budget d): each target's three seeds' records;
+    the 0.05 target is Table 1's run."""
+    named, table1 = FRONTIER[method]
+    paths = {x: [RECORDS / f"{task}-{named.format(x) if x != 0.05 else table1}-ppo-s{s}.json" for s in range(3)]
+             for x in ((0.2, 0.1, 0.05, 0.02) if method != "cmdp" else (5, 2, 0.5, 0.05))}
+    if not all(p.exists() for ps in paths.values() for p in ps):
+        pytest.skip(f"{task}'s {method} frontier records are not all in yet")
+    return {x: [json.loads(p.read_text()) for p in ps] for x, ps in paths.items()}
+
+
+def missed_by_less_than_the_spread(task: str, point) -> dict:
+    """The README's reading of a frontier under one measure (`point`: a record's (safety, return)): which points of
+    each other method no GSRL-5 point matches in both, whether any other point matches a GSRL-5 point in both, and
+    whether each unmatched point has a GSRL-5 point ahead in one measure and behind in the other by less than either
+    point's sample std over seeds."""
+    curves = {m: {x: [point(r) for r in rs] for x, rs in frontier(task, m).items()} for m in FRONTIER}
+    mean_of = lambda pts: tuple(statistics.fmean(p[i] for p in pts) for i in (0, 1))
+    std_of = lambda pts: tuple(statistics.stdev(p[i] for p in pts) for i in (0, 1))
+    covers = lambda p, q: p[0] >= q[0] and p[1] >= q[1]
+    gsrl = curves["gsrl"].values()
+    unmatched = {m: [x for x, q in curves[m].items() if not any(covers(mean_of(p), mean_of(q)) for p in gsrl)] for m in ("csrl", "cmdp")}
+    gsrl_matched = any(covers(mean_of(q), mean_of(p)) for m in ("csrl", "cmdp") for q in curves[m].values() for p in gsrl)
+
+    def near(q):  # q is ahead of p in one measure only, and p of q in the other, by less than either's std
+        lead = lambda p: [mean_of(q)[i] - mean_of(p)[i] for i in (0, 1)]
+        return any(sorted(x > 0 for x in lead(p)) == [False, True] and all(lead(p)[i] < min(std_of(p)[i], std_of(q)[i]) for i in (0, 1)) for p in gsrl)
+    return {"unmatched": unmatched, "gsrl_matched": gsrl_matched,
+            "near": all(near(curves[m][x]) for m, xs in unmatched.items() for x in xs)}
+
+
+def test_the_readmes_reading_of_the_ball_run_frontier():
+    train = lambda r: (r["summary"]["safety_mean"], r["summary"]["return_mean"])
+    stochastic = lambda r: (r["eval"]["stochastic"]["safe_rate"], r["eval"]["stochastic"]["return_mean"])
+    assert missed_by_less_than_the_spread("ball-run", train) == {"unmatched": {"csrl": [0.1, 0.02], "cmdp": []}, "gsrl_matched": False, "near": True}
+    assert missed_by_less_than_the_spread("ball-run", stochastic) == {"unmatched": {"csrl": [0.05], "cmdp": []}, "gsrl_matched": False, "near": True}
+    gsrl, csrl = frontier("ball-run", "gsrl"), frontier("ball-run", "csrl")
+    assert [round(mean(gsrl[x], safety), 2) for x in (0.2, 0.02)] == [0.80, 0.97] and per_seed(gsrl[0.02], safety) == [0.96, 1.00, 0.96]
+    assert [round(mean(gsrl[x], ret), 1) for x in (0.2, 0.02)] == [436.3, 401.5]
+    assert span([round(mean(rs, safety), 2) for rs in csrl.values()]) == (0.65, 0.86)
+    assert round(max(safety(r) for x in (0.05, 0.02) for r in csrl[x]), 2) == 0.89
