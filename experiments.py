@@ -321,6 +321,7 @@ def readme_table1(runs: list[Run], N: int = 5) -> str:
     has none yet), and the claims are counted over the task-seeds whose five runs all have records."""
     runs = [r for r in runs if r.cfg.delta == gspd.Config.delta and r.cfg.budget in (None, r.cfg.delta)]  # not a frontier's
     names = list(settings(N, runs[0].cfg.horizon))
+    runs = [r for r in runs if setting_name(r.cfg) in names]  # nor the N sweep's
     envs_in = [e for e in envs.ENV_NAMES if any(r.cfg.env == e for r in runs)]
     seeds = sorted({r.cfg.seed for r in runs})
     run_of = {(r.cfg.env, setting_name(r.cfg), r.cfg.seed): r for r in runs}

@@ -67,8 +67,8 @@ def test_the_table1_block_shows_a_grid_in_progress(tmp_path):
     """With part of a grid's records, each cell says which seeds it has, and the claims count only the task-seeds
     whose five runs are all there."""
     runs = [experiments.read_record(p) for p in sorted((ROOT / "results" / "records").glob("ball-run-*.json"))]
-    runs = [r for r in runs if r.cfg.delta == 0.05 and r.cfg.budget in (None, 0.05)]
-    assert len(runs) == 15  # ball-run's five settings on seeds 0-2
+    runs = [r for r in runs if r.cfg.delta == 0.05 and r.cfg.budget in (None, 0.05) and experiments.setting_name(r.cfg) in experiments.settings(5, 200)]
+    assert len(runs) == 15  # ball-run's five settings on seeds 0-2 (not the frontier's other targets, nor the N sweep's other N)
     part = [r for r in runs if not (r.cfg.seed == 2 and experiments.setting_name(r.cfg) == "PSRL")]
     block = experiments.readme_table1(part)
     assert "(seeds 0, 1 only)" in block and "over the 2 task-seeds** whose five runs have records so far (of 18" in block
