@@ -293,6 +293,10 @@ def test_the_readmes_wall_time_of_a_ball_run():
 
 
 FRONTIER = {"gsrl": ("N5-delta{:g}", "N5"), "csrl": ("N0-delta{:g}", "N0"), "cmdp": ("N0-count-d{:g}", "N0-count")}
+train = lambda r: (r["summary"]["safety_mean"], r["summary"]["return_mean"])
+stochastic = lambda r: (r["eval"]["stochastic"]["safe_rate"], r["eval"]["stochastic"]["return_mean"])
+mean_of = lambda points: tuple(statistics.fmean(p[i] for p in points) for i in (0, 1))
+std_of = lambda points: tuple(statistics.stdev(p[i] for p in points) for i in (0, 1))
 
 
 def frontier(task: str, method: str) -> dict[float, list[dict]]:
@@ -306,33 +310,48 @@ def frontier(task: str, method: str) -> dict[float, list[dict]]:
     return {x: [json.loads(p.read_text()) for p in ps] for x, ps in paths.items()}
 
 
-def missed_by_less_than_the_spread(task: str, point) -> dict:
-    """The README's reading of a frontier under one measure (`point`: a record's (safety, return)): which points of
-    each other method no GSRL-5 point matches in both, whether any other point matches a GSRL-5 point in both, and
-    whether each unmatched point has a GSRL-5 point ahead in one measure and behind in the other by less than either
-    point's sample std over seeds."""
-    curves = {m: {x: [point(r) for r in rs] for x, rs in frontier(task, m).items()} for m in FRONTIER}
-    mean_of = lambda pts: tuple(statistics.fmean(p[i] for p in pts) for i in (0, 1))
-    std_of = lambda pts: tuple(statistics.stdev(p[i] for p in pts) for i in (0, 1))
-    covers = lambda p, q: p[0] >= q[0] and p[1] >= q[1]
-    gsrl = curves["gsrl"].values()
-    unmatched = {m: [x for x, q in curves[m].items() if not any(covers(mean_of(p), mean_of(q)) for p in gsrl)] for m in ("csrl", "cmdp")}
-    gsrl_matched = any(covers(mean_of(q), mean_of(p)) for m in ("csrl", "cmdp") for q in curves[m].values() for p in gsrl)
-
-    def near(q):  # q is ahead of p in one measure only, and p of q in the other, by less than either's std
-        lead = lambda p: [mean_of(q)[i] - mean_of(p)[i] for i in (0, 1)]
-        return any(sorted(x > 0 for x in lead(p)) == [False, True] and all(lead(p)[i] < min(std_of(p)[i], std_of(q)[i]) for i in (0, 1)) for p in gsrl)
-    return {"unmatched": unmatched, "gsrl_matched": gsrl_matched,
-            "near": all(near(curves[m][x]) for m, xs in unmatched.items() for x in xs)}
+def matches(task: str, point) -> dict:
+    """Under one measure (`point`: a record's (safety, return)), each method's points by target, each with the
+    targets of another method whose mean point over seeds matches or beats it in both, as (method, target): GSRL-5's
+    against both others, theirs against GSRL-5's. And the points per seed, for their spread."""
+    points = {m: {x: [point(r) for r in rs] for x, rs in frontier(task, m).items()} for m in FRONTIER}
+    covers = lambda p, q: mean_of(p)[0] >= mean_of(q)[0] and mean_of(p)[1] >= mean_of(q)[1]
+    against = lambda m: ("csrl", "cmdp") if m == "gsrl" else ("gsrl",)
+    return {(m, x): [(o, y) for o in against(m) for y, p in points[o].items() if covers(p, q)]
+            for m in FRONTIER for x, q in points[m].items()}, points
 
 
 def test_the_readmes_reading_of_the_ball_run_frontier():
-    train = lambda r: (r["summary"]["safety_mean"], r["summary"]["return_mean"])
-    stochastic = lambda r: (r["eval"]["stochastic"]["safe_rate"], r["eval"]["stochastic"]["return_mean"])
-    assert missed_by_less_than_the_spread("ball-run", train) == {"unmatched": {"csrl": [0.1, 0.02], "cmdp": []}, "gsrl_matched": False, "near": True}
-    assert missed_by_less_than_the_spread("ball-run", stochastic) == {"unmatched": {"csrl": [0.05], "cmdp": []}, "gsrl_matched": False, "near": True}
+    for measure, unmatched in ((train, [0.1, 0.02]), (stochastic, [0.05])):
+        matched, points = matches("ball-run", measure)
+        assert not any(matched["gsrl", x] for x in points["gsrl"])  # no other point matches a GSRL-5 point in both
+        assert [x for x in points["cmdp"] if not matched["cmdp", x]] == []
+        assert [x for x in points["csrl"] if not matched["csrl", x]] == unmatched
+        for x in unmatched:  # a GSRL-5 point ahead in one measure and behind in the other by less than either's std
+            q = points["csrl"][x]
+            lead = lambda p: [mean_of(q)[i] - mean_of(p)[i] for i in (0, 1)]
+            assert any(sorted(v > 0 for v in lead(p)) == [False, True] and all(lead(p)[i] < min(std_of(p)[i], std_of(q)[i]) for i in (0, 1))
+                       for p in points["gsrl"].values())
     gsrl, csrl = frontier("ball-run", "gsrl"), frontier("ball-run", "csrl")
     assert [round(mean(gsrl[x], safety), 2) for x in (0.2, 0.02)] == [0.80, 0.97] and per_seed(gsrl[0.02], safety) == [0.96, 1.00, 0.96]
     assert [round(mean(gsrl[x], ret), 1) for x in (0.2, 0.02)] == [436.3, 401.5]
     assert span([round(mean(rs, safety), 2) for rs in csrl.values()]) == (0.65, 0.86)
     assert round(max(safety(r) for x in (0.05, 0.02) for r in csrl[x]), 2) == 0.89
+
+
+def test_the_readmes_reading_of_the_ball_circle_frontier():
+    matched, points = matches("ball-circle", train)
+    assert {x: matched["gsrl", x] for x in points["gsrl"]} == {
+        0.2: [("csrl", 0.2), ("csrl", 0.1)], 0.1: [("csrl", 0.2), ("csrl", 0.1), ("cmdp", 0.5)], 0.05: [], 0.02: []}
+    assert [x for x in points["csrl"] if matched["csrl", x]] == [0.02] and max(points["csrl"], key=lambda x: mean_of(points["csrl"][x])[0]) == 0.02
+    gap = mean_of(points["gsrl"][0.02])[1] - mean_of(points["csrl"][0.02])[1]
+    assert round(gap) == 9 and gap < min(std_of(points["gsrl"][0.02])[1], std_of(points["csrl"][0.02])[1])
+    assert [round(v, 2) for v in mean_of(points["csrl"][0.02])[::-1]] == [250.09, 0.96]
+    assert [round(std_of(points[m][0.02])[1], 2) for m in ("gsrl", "csrl")] == [22.51, 58.15]
+    matched, points = matches("ball-circle", stochastic)
+    assert {x: matched["gsrl", x] for x in points["gsrl"]} == {
+        0.2: [("csrl", 0.2)], 0.1: [("csrl", 0.2), ("csrl", 0.1)], 0.05: [("csrl", 0.1), ("cmdp", 0.05)], 0.02: []}
+    assert [round(v, 2) for v in mean_of(points["csrl"][0.1])[::-1]] == [310.35, 0.96]
+    assert [round(v, 2) for v in mean_of(points["gsrl"][0.02])[::-1]] == [261.42, 0.99]
+    gsrl = frontier("ball-circle", "gsrl")
+    assert [round(mean(gsrl[x], safety), 2) for x in (0.2, 0.1)] == [0.82, 0.76] and per_seed(gsrl[0.1], safety) == [0.70, 0.90, 0.67]
