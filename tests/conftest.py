@@ -8,7 +8,7 @@ import pytest
 
 ROOT = Path(__file__).resolve().parent.parent
 FIRST_ROUND = ("c10b25c", "results/b9d0e28/records")  # the last commit whose tree holds the first round's records
-PID = ("deb02bc", "results/61d6c33/records")  # a commit whose tree holds the PID learner's records
+PID = ("7660457", "results/61d6c33/records")  # the last commit whose tree holds the PID learner's records
 
 
 def from_history(tmp_path_factory, commit: str, folder: str) -> Path:

@@ -258,7 +258,19 @@ def test_the_readmes_reading_of_gsrl5_against_its_target():
     assert [round(mean_safety[t], 2) for t in ("ball-reach", "car-run", "car-circle")] == [0.92, 0.91, 0.94]
     car_reach = cell("car-reach", "gsrl")
     assert round(mean(car_reach, ret), 2) == 0.49 and all(ret(r) < 1.69 for r in car_reach)
-    table1 = [cell(t, s) for t in tasks for s in SETTINGS]  # every cell's three seeds, so results/README's "all in" holds
+
+
+def test_results_readmes_count_of_the_records():
+    """results/README counts the grids' records: Table 1's, the frontiers' other targets, the N sweep's other N."""
+    records = [json.loads(p.read_text())["config"] for p in RECORDS.glob("*.json")]
+    target = lambda c: c["delta"] != 0.05 or c["budget"] not in (None, 0.05)
+    frontier = [c for c in records if target(c)]
+    sweep = [c for c in records if not target(c) and not c["unconstrained"] and c["N"] not in (0, 5, 199)]
+    table1 = [c for c in records if c not in frontier and c not in sweep]
+    assert all(c["env"] in ("ball-run", "ball-circle") for c in frontier) and all(c["env"] == "ball-run" for c in sweep)
+    counts = f"all {len(records)} runs of the three grids are in: Table 1's {len(table1)}, the two frontiers' {len(frontier)} others and the N sweep's {len(sweep)} others"
+    assert counts in " ".join((ROOT / "results" / "README.md").read_text().split())
+    assert (len(table1), len(frontier), len(sweep)) == (90, 54, 12)  # the grids' full sizes: none is missing
 
 
 def test_the_walkthroughs_reading_of_ball_run():
@@ -355,3 +367,26 @@ def test_the_readmes_reading_of_the_ball_circle_frontier():
     assert [round(v, 2) for v in mean_of(points["gsrl"][0.02])[::-1]] == [261.42, 0.99]
     gsrl = frontier("ball-circle", "gsrl")
     assert [round(mean(gsrl[x], safety), 2) for x in (0.2, 0.1)] == [0.82, 0.76] and per_seed(gsrl[0.1], safety) == [0.70, 0.90, 0.67]
+
+
+def test_the_walkthroughs_reading_of_the_n_sweep():
+    """docs/walkthrough.md, section 6, reads results/nsweep.png from the N sweep's records."""
+    paths = {N: [RECORDS / f"ball-run-N{N}-ppo-s{s}.json" for s in range(3)] for N in (0, 1, 2, 5, 10, 50, 199)}
+    if not all(p.exists() for ps in paths.values() for p in ps):
+        pytest.skip("the N sweep's records are not all in yet")
+    runs = {N: [json.loads(p.read_text()) for p in ps] for N, ps in paths.items()}
+    signal = lambda r: r["updates"]["with_signal"]
+    long, short = [r for N in (50, 199) for r in runs[N]], [r for N in (0, 1, 2, 5, 10) for r in runs[N]]
+    assert all(signal(r) < 0.03 for r in long) and all(signal(r) == 1.0 for r in short)
+    assert span(per_seed(long, lam, 0)) == (245, 248) and all(safety(r) == 0 for r in long) and span(per_seed(long, ret, 0)) == (1115, 1509)
+    assert max(runs, key=lambda N: mean(runs[N], safety)) == 5
+    assert (round(mean(runs[5], safety), 2), round(statistics.stdev(map(safety, runs[5])), 2), span(per_seed(runs[5], safety, 3))) == (0.96, 0.01, (0.945, 0.968))
+    assert [round(mean(runs[N], safety), 2) for N in (0, 2)] == [0.86, 0.90]
+    assert span(per_seed(runs[0] + runs[2] + runs[5], ret, 0)) == (403, 423)
+    fall = runs[1][2]["curves"]
+    assert [round(fall["avg_safety"][fall["episode"].index(e)], 2) for e in (2820, 3000)] == [0.92, 0.04]
+    assert max(v for e, v in zip(fall["episode"], fall["avg_safety"]) if e > 2820) < 0.92
+    assert round(safety(runs[10][0]), 2) == 0.94 and round(ret(runs[10][0])) == 182 and per_seed(runs[10][1:], ret, 0) == [416, 411]
+    assert span(per_seed(short, lambda r: r["updates"]["rel_var"])) == (7.96, 9.81)
+    readme = " ".join((ROOT / "README.md").read_text().split())  # its N sweep sentence says the same
+    assert "N = 5 ends the safest (0.96 ± 0.01). For N = 50 and T under 3 % of PPO's batches" in readme and "(safety 0 on every seed)" in readme
