@@ -1,7 +1,7 @@
-"""docs/table1.md's reading of each task, the walkthrough's of ball-run and the README's of GSRL-5 against its
-target, checked against the records they were written from: every range, count and "every" in their prose is
-asserted here, so that a record that changes fails a test instead of leaving a sentence behind (the tables are
-generated, tests/test_readme.py)."""
+"""docs/table1.md's reading of each task, the walkthrough's of ball-run and of the N sweep, and the README's of
+GSRL-5 against its target and of the two frontiers, checked against the records they were written from: every
+range, count and "every" in their prose is asserted here, so that a record that changes fails a test instead of
+leaving a sentence behind (the tables are generated, tests/test_readme.py)."""
 import json
 import statistics
 from pathlib import Path
@@ -322,10 +322,10 @@ def frontier(task: str, method: str) -> dict[float, list[dict]]:
     return {x: [json.loads(p.read_text()) for p in ps] for x, ps in paths.items()}
 
 
-def matches(task: str, point) -> dict:
+def matches(task: str, point) -> tuple[dict, dict]:
     """Under one measure (`point`: a record's (safety, return)), each method's points by target, each with the
     targets of another method whose mean point over seeds matches or beats it in both, as (method, target): GSRL-5's
-    against both others, theirs against GSRL-5's. And the points per seed, for their spread."""
+    against both others, theirs against GSRL-5's; and, for their spread, each method's points per seed by target."""
     points = {m: {x: [point(r) for r in rs] for x, rs in frontier(task, m).items()} for m in FRONTIER}
     covers = lambda p, q: mean_of(p)[0] >= mean_of(q)[0] and mean_of(p)[1] >= mean_of(q)[1]
     against = lambda m: ("csrl", "cmdp") if m == "gsrl" else ("gsrl",)
