@@ -17,9 +17,10 @@ SETTINGS = {"unconstrained": "unconstrained", "csrl": "N0", "cmdp": "N0-count", 
 
 def cell(task: str, setting: str, folder: Path = RECORDS, seeds=(0, 1, 2)) -> list[dict]:
     """The seeds' records of one Table 1 cell in `folder` (today's grid by default; the first round's is the fixture
-    first_round_records, tests/conftest.py); the test is skipped while the grid has not made them all."""
+    first_round_records, tests/conftest.py), or of any other grid run named as its record is (`N5-delta0.2`, `N10`);
+    the test is skipped while the grid has not made them all."""
     algo = gspd.Config(env=task).algo  # the paper's: TD3 on car-reach, PPO elsewhere
-    paths = [folder / f"{task}-{SETTINGS[setting]}-{algo}-s{seed}.json" for seed in seeds]
+    paths = [folder / f"{task}-{SETTINGS.get(setting, setting)}-{algo}-s{seed}.json" for seed in seeds]
     if not all(p.exists() for p in paths):
         pytest.skip(f"{task}'s {setting} records are not all in yet")
     return [json.loads(p.read_text()) for p in paths]
@@ -315,11 +316,8 @@ def frontier(task: str, method: str) -> dict[float, list[dict]]:
     """One method's frontier on `task`, by target (δ, or the CMDP's budget d): each target's three seeds' records;
     the 0.05 target is Table 1's run."""
     named, table1 = FRONTIER[method]
-    paths = {x: [RECORDS / f"{task}-{named.format(x) if x != 0.05 else table1}-ppo-s{s}.json" for s in range(3)]
-             for x in ((0.2, 0.1, 0.05, 0.02) if method != "cmdp" else (5, 2, 0.5, 0.05))}
-    if not all(p.exists() for ps in paths.values() for p in ps):
-        pytest.skip(f"{task}'s {method} frontier records are not all in yet")
-    return {x: [json.loads(p.read_text()) for p in ps] for x, ps in paths.items()}
+    return {x: cell(task, named.format(x) if x != 0.05 else table1)
+            for x in ((0.2, 0.1, 0.05, 0.02) if method != "cmdp" else (5, 2, 0.5, 0.05))}
 
 
 def matches(task: str, point) -> tuple[dict, dict]:
@@ -371,10 +369,7 @@ def test_the_readmes_reading_of_the_ball_circle_frontier():
 
 def test_the_walkthroughs_reading_of_the_n_sweep():
     """docs/walkthrough.md, section 6, reads results/nsweep.png from the N sweep's records."""
-    paths = {N: [RECORDS / f"ball-run-N{N}-ppo-s{s}.json" for s in range(3)] for N in (0, 1, 2, 5, 10, 50, 199)}
-    if not all(p.exists() for ps in paths.values() for p in ps):
-        pytest.skip("the N sweep's records are not all in yet")
-    runs = {N: [json.loads(p.read_text()) for p in ps] for N, ps in paths.items()}
+    runs = {N: cell("ball-run", f"N{N}") for N in (0, 1, 2, 5, 10, 50, 199)}
     signal = lambda r: r["updates"]["with_signal"]
     long, short = [r for N in (50, 199) for r in runs[N]], [r for N in (0, 1, 2, 5, 10) for r in runs[N]]
     assert all(signal(r) < 0.03 for r in long) and all(signal(r) == 1.0 for r in short)
