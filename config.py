@@ -19,7 +19,7 @@ VECTORS = ("sync", "async", "auto")
 # window terms (the cost's units, as PPO-Lagrangian's step size is), and an episode can lose tens of them
 LAM_LR = {"episode": 1.0, "count": 0.001}  # the study's steps 1 and 2 (docs/learner.md)
 # the options that only steer the dual, refused with --unconstrained (--delta stays: it is eval's target too)
-DUAL_ONLY = ("dual_on", "budget", "dual", "lam_lr", "lam0", "lam_max", "pid_kp", "pid_kd", "pid_avg")
+DUAL_ONLY = ("dual_on", "budget", "dual", "lam_lr", "lam0", "lam_max", "lam_warmup", "pid_kp", "pid_kd", "pid_avg")
 BOOLS = {"true": True, "false": False, "1": True, "0": False, "yes": True, "no": False}  # --agent-opt's spellings of a bool
 PID_ONLY = ("pid_kp", "pid_kd", "pid_avg")  # the options only --dual pid reads
 
@@ -49,6 +49,7 @@ class Config:
     lam0: float = field(default=0.0, metadata={"help": "Initial dual variable lam^0 (the paper: 0)."})
     lam_lr: float | None = field(default=None, metadata={"help": "Dual step size eta (not in the paper; lam in reward units) [default: 1.0 on S, 0.001 on the count]."})
     lam_max: float | None = field(default=None, metadata={"help": "Optional cap on lam, so a run that cannot be made safe does not blow up [default: no cap]."})
+    lam_warmup: int = field(default=0, metadata={"help": "First episodes with no dual step, lam held at --lam0 (a warm-up) [default: 0, as Algorithm 1]."})
     dual_on: str = field(default="episode", metadata={"help": "What the dual steps on: episode, its safety S (Algorithm 1); count, its window violations vs --budget."})
     budget: float | None = field(default=None, metadata={"help": "--dual-on count: allowed expected window violations per episode [default: delta, Theorem 2's threshold]."})
     dual: str = field(default="sgd", metadata={"help": "Dual: sgd, the paper's step (Alg. 1, line 10); pid, Stooke et al.'s PID Lagrangian around it (on S)."})
@@ -70,6 +71,7 @@ class Config:
         need(self.vector in VECTORS, f"--vector must be one of {', '.join(VECTORS)}; got {self.vector!r}")
         for name in ("episodes", "horizon", "window", "num_envs"):
             need(getattr(self, name) >= 1, f"{flag(name)} must be >= 1; got {getattr(self, name)}")
+        need(self.lam_warmup >= 0, f"--lam-warmup must be >= 0; got {self.lam_warmup}")
         need(0 <= self.N < self.horizon, f"--N must be in 0..{self.horizon - 1} (--horizon - 1, or the letter T); got {self.N}")
         need(0 < self.delta < 1, f"--delta must be in the open interval (0, 1); got {self.delta}")
         need(0 <= self.pid_avg < 1, f"--pid-avg must be in [0, 1); got {self.pid_avg}")

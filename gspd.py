@@ -102,8 +102,9 @@ class Dual:
         I     <- [I + eta * e]_+                     the sgd step, as the integral term
         S_avg <- a * S_avg + (1 - a) * S             (starts at 1 - delta, where the error is 0)
         lam   =  [I + Kp * e(S_avg) + Kd * max(0, e(S_avg) - e(S_avg before))]_+
-    With Kp = Kd = 0 it is the sgd step bit for bit. Every dual is capped at --lam-max when one is given. The
-    choices, and the runs that chose eta and the gains: docs/conventions.md, docs/learner.md.
+    With Kp = Kd = 0 it is the sgd step bit for bit. Every dual is capped at --lam-max when one is given, and makes
+    no step in the first --lam-warmup episodes (0 by default). The choices, and the runs that chose eta and the
+    gains: docs/conventions.md, docs/learner.md.
     """
 
     def __init__(self, cfg: Config):
@@ -111,6 +112,7 @@ class Dual:
         self.avg = 1.0 - cfg.delta  # S_avg starts with no error
         self.lam = 0.0 if cfg.unconstrained else cfg.lam0
         self.terms = (self.integral, 0.0, 0.0)  # the PID's I, P and D after the last step (P = D = 0 under sgd)
+        self.episodes = 0  # episodes seen, for the warm-up
 
     def error(self, S: float, g_sum: float) -> float:
         cfg = self.cfg
@@ -120,8 +122,8 @@ class Dual:
 
     def step(self, S: float, g_sum: float) -> float:
         """One episode's step, from its safety S and its sum_t g_t."""
-        cfg = self.cfg
-        if cfg.unconstrained:  # lam stays 0: plain RL
+        cfg, self.episodes = self.cfg, self.episodes + 1
+        if cfg.unconstrained or self.episodes <= cfg.lam_warmup:  # lam stays: plain RL, or the warm-up
             return self.lam
         self.integral = dual_step(self.integral, self.error(S, g_sum), cfg.lam_lr, cfg.lam_max)
         if cfg.dual == "pid":
@@ -133,10 +135,11 @@ class Dual:
         return self.lam
 
     def state_dict(self) -> dict:
-        return {"integral": self.integral, "avg": self.avg, "lam": self.lam, "terms": list(self.terms)}
+        return {"integral": self.integral, "avg": self.avg, "lam": self.lam, "terms": list(self.terms), "episodes": self.episodes}
 
     def load_state_dict(self, d: dict) -> None:
         self.integral, self.lam, self.avg, self.terms = d["integral"], d["lam"], d["avg"], tuple(d["terms"])
+        self.episodes = d.get("episodes", 0)  # checkpoints before --lam-warmup made no warm-up
 
 
 def clopper_pearson_lower(k: int, n: int, alpha: float = 0.05) -> float:

@@ -155,6 +155,22 @@ def test_count_dual_default_is_theorem2s_threshold():
     assert Config(N=0, dual_on="count", budget=2).name == "ball-run-N0-count-d2-ppo-s0"
 
 
+def test_the_warm_up_holds_lam_then_steps_line_10_from_there():
+    """--lam-warmup k: lam stays at lam0 and the dual makes no step in the first k episodes (S_avg of the PID does not
+    move either); from episode k + 1 on it is the dual of a run that starts there, bit for bit, checkpoint included."""
+    S_seq = (np.random.default_rng(2).random(60) < 0.6).astype(float)
+    for dual_name in ("sgd", "pid"):
+        cfg = Config(dual=dual_name, lam0=0.5, lam_warmup=20)
+        warm, fresh = Dual(cfg), Dual(replace(cfg, lam_warmup=0))
+        assert [warm.step(S, 0.0) for S in S_seq[:20]] == [0.5] * 20 and warm.avg == fresh.avg
+        resumed = Dual(cfg)
+        resumed.load_state_dict(warm.state_dict())
+        assert [warm.step(S, 0.0) for S in S_seq[20:]] == [fresh.step(S, 0.0) for S in S_seq[20:]] != [0.5] * 40
+        assert resumed.step(S_seq[20], 0.0) == Dual(replace(cfg, lam_warmup=0)).step(S_seq[20], 0.0)
+    with pytest.raises(ValueError, match="--lam-warmup must be >= 0"):
+        Config(lam_warmup=-1)
+
+
 def test_unconstrained_dual_stays_at_zero():
     dual = Dual(Config(unconstrained=True, lam0=3.0, dual="pid"))
     assert [dual.step(S, 0.0) for S in (0.0, 0.0, 1.0)] == [0.0, 0.0, 0.0]

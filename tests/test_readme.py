@@ -227,3 +227,19 @@ def test_the_learner_docs_step_2_choice_counts_the_targets_from_the_records():
     assert f"λ ends at {span([r.curves['lam'][-1] for r in high], '{:.1f}')} on ball-run, {span([cost(r) for r in high])} there" in text
     ball = [r.summary["return_mean"] for r in mid if r.cfg.env == "ball-run"]
     assert f"loses ball-run's seed 12 ({ball[2]:.1f} against the best seed's {max(ball):.1f})" in text and ball[2] < 0.5 * max(ball)
+
+
+def test_the_learner_docs_step_5_rule_reads_the_records_and_the_study():
+    """Step 5's rule: no record that keeps sigma shows it under 0.22, and the study runs the warm-up it names."""
+    import importlib.util
+    kept = [r.updates["std_min"] for r in map(records.read_record, sorted((ROOT / "results" / "tuning").glob("*/*.json")))
+            if r.updates and "std_min" in r.updates]
+    text = " ".join((ROOT / "docs" / "learner.md").read_text().split())
+    assert kept and f"in every record that keeps σ, it never falls below {min(kept):.2f}" in text and min(kept) >= 0.22
+    spec = importlib.util.spec_from_file_location("study", ROOT / "results" / "tuning" / "study.py")
+    study = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(study)
+    warm = study.CANDIDATES["warmup-600"]["lam_warmup"]
+    assert warm * 5 == config.Config().episodes and f"in the first {warm} of the {config.Config().episodes} episodes, a fifth" in text
+    cells = [(task, setting) for cand, task, setting in study.ORDER if cand == "warmup-600"]
+    assert sorted(task for task, _ in cells) == sorted((*study.PPO_TASKS, "car-reach"))

@@ -36,6 +36,7 @@ CANDIDATES = {
     "std-time-limit": {"lam_lr": 1.0, "agent_opt": (*experiments.AGENT_OPT["ppo"], "bootstrap_time_limit=false")},
     "std-td3-updates": {"lam_lr": 1.0, "agent_opt": (*experiments.AGENT_OPT["td3"], "updates_per_step=1")},
     "std-td3-warmup": {"lam_lr": 1.0, "agent_opt": (*experiments.AGENT_OPT["td3"], "warmup_steps=25000")},
+    "warmup-600": {"lam_lr": 1.0, "lam_warmup": 600},  # step 5: OmniSafe's warm-up of the multiplier, a fifth of the run
 }
 ORDER = [  # steps 1 and 2 of the protocol, the most decisive cells first
     *[("sgd-eta0.2", "ball-run", GSRL), ("sgd-eta1", "ball-run", GSRL)],
@@ -57,6 +58,8 @@ ORDER = [  # steps 1 and 2 of the protocol, the most decisive cells first
     # sgd-eta1's car-reach rows, with the PID's terms at the end of a TD3 run
     *[(c, task, GSRL) for c in ("std-clip-vloss", "std-time-limit") for task in ("ball-run", "car-run")],
     *[(c, "car-reach", {"N": 5, "delta": 0.1}) for c in ("std-td3-updates", "std-td3-warmup", "pid-kp50-kd100")],
+    # step 5, against sgd-eta1's GSRL-5 rows of steps 1 and 4
+    *[("warmup-600", task, GSRL) for task in PPO_TASKS], ("warmup-600", "car-reach", {"N": 5, "delta": 0.1}),
 ]
 
 
