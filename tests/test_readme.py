@@ -243,3 +243,18 @@ def test_the_learner_docs_step_5_rule_reads_the_records_and_the_study():
     assert warm * 5 == config.Config().episodes and f"in the first {warm} of the {config.Config().episodes} episodes, a fifth" in text
     cells = [(task, setting) for cand, task, setting in study.ORDER if cand == "warmup-600"]
     assert sorted(task for task, _ in cells) == sorted((*study.PPO_TASKS, "car-reach"))
+
+
+def test_the_learner_docs_step_3_reads_the_pids_terms_on_the_other_tasks():
+    """Step 3 on car-run and the circles: no collapse, and the I, P, D terms at the end, from the records' summary.dual."""
+    folder = ROOT / "results" / "tuning" / "pid-kp50-kd100"
+    runs = {task: [records.read_record(p) for p in sorted(folder.glob(f"{task}-N5-pid-ppo-s*.json"))] for task in ("car-run", "ball-circle", "car-circle")}
+    flat = [r for rs in runs.values() for r in rs]
+    assert len(flat) == 9 and all(min(r.summary["return_mean"] for r in rs) >= 0.5 * max(r.summary["return_mean"] for r in rs) for rs in runs.values())
+    circles = [r.summary["safety_mean"] for task in ("ball-circle", "car-circle") for r in runs[task]]
+    I, P, D = zip(*(r.summary["dual"]["terms"] for r in flat))
+    lam, share = [r.summary["dual"]["lam"] for r in flat], [i / r.summary["dual"]["lam"] for i, r in zip(I, flat)]
+    text = " ".join((ROOT / "docs" / "learner.md").read_text().replace("−", "-").split())
+    assert f"(training safety {min(circles):.2f}–{max(circles):.2f})" in text and set(D) == {0.0}
+    assert f"P lies between {min(P):.2f} and {max(P):.2f}, while λ is {min(lam):.2f}–{max(lam):.2f}" in text
+    assert f"the integral carries {100 * min(share):.0f}–{100 * max(share):.0f} % of λ" in text
