@@ -393,3 +393,25 @@ def test_ppo_reports_the_sigma_the_next_rollout_acts_with():
     agent = filled_ppo()
     stats = agent.update(1.0)
     assert stats["policy_std"] == agent.actor.log_std.exp().mean().item() and stats["policy_std"] != np.exp(SMALL_PPO.log_std_init)
+
+
+def test_ppo_values_a_rollout_with_the_normaliser_it_acted_with():
+    """docs/learner.md's item 13: the observation normaliser moves only at the end of update(), so the observations
+    that advantages() values, batched after the rollout, are normalised exactly as the actor saw them, and the
+    values are the critics' at the behaviour policy's time."""
+    agent = PPO(1, 1, num_envs=4, cfg=PPOConfig(rollout_steps=20, num_minibatches=2, update_epochs=1), seed=0)
+    train(agent, 4, 20)  # one update: the normaliser has moved once, away from its start
+    assert agent.obs_rms.count > 1
+    env, seen, values_then = PointMass(4, 5), [], []
+    obs = env.reset()
+    for _ in range(20):
+        seen.append(agent._normalise(obs))
+        with torch.no_grad():
+            values_then.append(agent.critics(seen[-1]).squeeze(-1))
+        action = agent.act(obs)
+        next_obs, reward, terminated, truncated = env.step(action)
+        agent.store(obs, action, reward, np.zeros(4, np.float32), terminated, truncated, next_obs)
+        obs = next_obs
+    assert agent.ready() and torch.equal(agent._normalise(agent.buffer.obs), torch.stack(seen))  # bit for bit
+    _, _, values = agent.advantages()
+    assert torch.allclose(values, torch.stack(values_then, dim=1), atol=1e-6)
