@@ -57,9 +57,10 @@ ORDER = [  # steps 1 and 2 of the protocol, the most decisive cells first
     # step 6, against sgd-eta1's GSRL-5 rows of step 1; TD3's at its step (step 4 kept 1.0 for it) against
     # sgd-eta1's car-reach rows, with the PID's terms at the end of a TD3 run
     *[(c, task, GSRL) for c in ("std-clip-vloss", "std-time-limit") for task in ("ball-run", "car-run")],
-    *[(c, "car-reach", {"N": 5, "delta": 0.1}) for c in ("std-td3-updates", "std-td3-warmup", "pid-kp50-kd100")],
-    # step 5, against sgd-eta1's GSRL-5 rows of steps 1 and 4
-    *[("warmup-600", task, GSRL) for task in PPO_TASKS], ("warmup-600", "car-reach", {"N": 5, "delta": 0.1}),
+    # step 5 on the PPO tasks, against sgd-eta1's GSRL-5 rows of step 1 (before the TD3 runs, which take longest)
+    *[("warmup-600", task, GSRL) for task in PPO_TASKS],
+    # TD3's cells of steps 6, 5 and 3, against sgd-eta1's car-reach rows of step 4
+    *[(c, "car-reach", {"N": 5, "delta": 0.1}) for c in ("std-td3-updates", "std-td3-warmup", "warmup-600", "pid-kp50-kd100")],
 ]
 
 
