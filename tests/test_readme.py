@@ -258,3 +258,10 @@ def test_the_learner_docs_step_3_reads_the_pids_terms_on_the_other_tasks():
     assert f"(training safety {min(circles):.2f}–{max(circles):.2f})" in text and set(D) == {0.0}
     assert f"P lies between {min(P):.2f} and {max(P):.2f}, while λ is {min(lam):.2f}–{max(lam):.2f}" in text
     assert f"the integral carries {100 * min(share):.0f}–{100 * max(share):.0f} % of λ" in text
+
+
+def test_results_readme_names_the_commit_of_every_tuning_record():
+    """A record names the commit that made it; results/README.md names each of those commits."""
+    made_by = {records.read_record(p).commit.removesuffix("+changes") for p in (ROOT / "results" / "tuning").glob("*/*.json")}
+    text = (ROOT / "results" / "README.md").read_text()
+    assert made_by and sorted(c for c in made_by if f"`{c}`" not in text) == []
