@@ -265,3 +265,30 @@ def test_results_readme_names_the_commit_of_every_tuning_record():
     made_by = {records.read_record(p).commit.removesuffix("+changes") for p in (ROOT / "results" / "tuning").glob("*/*.json")}
     text = (ROOT / "results" / "README.md").read_text()
     assert made_by and sorted(c for c in made_by if f"`{c}`" not in text) == []
+
+
+def test_the_learner_docs_step_4_reads_csrls_records():
+    """Step 4's CSRL (Alg. 1) checks: no collapse but on car-circle, whose seed 11 over-shoots, and ball-run's safety."""
+    csrl = {task: [records.read_record(p) for p in sorted((ROOT / "results" / "tuning" / "sgd-eta1").glob(f"{task}-N0-ppo-s*.json"))]
+            for task in ("ball-run", "car-run", "ball-circle", "car-circle")}
+    ret = lambda r: r.summary["return_mean"]
+    span = lambda rs, f=ret: f"{min(map(f, rs)):.1f}–{max(map(f, rs)):.1f}"
+    text = " ".join((ROOT / "docs" / "learner.md").read_text().replace("−", "-").split())
+    assert all(len(rs) == 3 for rs in csrl.values())
+    assert [all(ret(r) >= 0.5 * max(map(ret, rs)) for r in rs) for rs in csrl.values()] == [True, True, True, False]
+    assert (f"seeds make {span(csrl['ball-run'])} on ball-run, {span(csrl['car-run'])} on car-run and "
+            f"{span(csrl['ball-circle'])} on ball-circle") in text
+    s11, s12 = csrl["car-circle"][1], csrl["car-circle"][2]
+    assert f"seed 11 ends at {ret(s11):.1f} against seed 12's {ret(s12):.1f}" in text and ret(s12) == max(map(ret, csrl["car-circle"]))
+    c = s11.curves
+    top = max(range(len(c["lam"])), key=c["lam"].__getitem__)
+    assert f"λ peaks at {c['lam'][top]:.1f} at episode {c['episode'][top]}, at training safety {c['avg_safety'][top]:.2f}" in text
+    after = [i for i, e in enumerate(c["episode"]) if e >= 810]
+    assert min(c["avg_safety"][i] for i in after) == 1.0 and c["episode"][after[0]] == 810
+    assert f"running returns of {min(c['avg_return'][i] for i in after):.1f}–{max(c['avg_return'][i] for i in after):.1f}" in text
+    assert f"to {c['lam'][c['episode'].index(2810)]:.1f} by episode 2810" in text
+    ball, gsrl = csrl["ball-run"], records_of("sgd-eta1", "ball-run")
+    safety = lambda rs: f"{min(r.summary['safety_mean'] for r in rs):.2f}–{max(r.summary['safety_mean'] for r in rs):.2f}"
+    assert f"training safety ends at {safety(ball)}, under 1 - δ, with λ at {span(ball, lambda r: r.curves['lam'][-1])}" in text
+    assert f"where GSRL-5 ends at {safety(gsrl)}" in text and max(r.summary["safety_mean"] for r in ball) < 0.95
+    assert all(b.curves["lam"][-1] > b.curves["lam"][-11] for b in ball)  # still rising over the last 100 episodes
