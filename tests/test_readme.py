@@ -292,3 +292,21 @@ def test_the_learner_docs_step_4_reads_csrls_records():
     assert f"training safety ends at {safety(ball)}, under 1 - δ, with λ at {span(ball, lambda r: r.curves['lam'][-1])}" in text
     assert f"where GSRL-5 ends at {safety(gsrl)}" in text and max(r.summary["safety_mean"] for r in ball) < 0.95
     assert all(b.curves["lam"][-1] > b.curves["lam"][-11] for b in ball)  # still rising over the last 100 episodes
+
+
+def test_the_learner_docs_step_4_reads_the_cmdps_circle_records():
+    """Step 4's CMDP checks on the circles: no collapse, returns beside GSRL-5's, and the cost over the budget."""
+    folder = ROOT / "results" / "tuning" / "cmdp-eta0.001"
+    cmdp = {task: [records.read_record(p) for p in sorted(folder.glob(f"{task}-N0-count-ppo-s*.json"))] for task in ("ball-circle", "car-circle")}
+    ret = lambda r: r.summary["return_mean"]
+    span = lambda xs, f="{:.1f}": f"{f.format(min(xs))}–{f.format(max(xs))}"
+    flat = cmdp["ball-circle"] + cmdp["car-circle"]
+    text = " ".join((ROOT / "docs" / "learner.md").read_text().split())
+    assert len(flat) == 6 and all(min(map(ret, rs)) >= 0.5 * max(map(ret, rs)) for rs in cmdp.values())
+    gsrl = [ret(r) for r in records_of("sgd-eta1", "car-circle")]
+    assert (f"seeds make {span([ret(r) for r in cmdp['ball-circle']])} on ball-circle and {span([ret(r) for r in cmdp['car-circle']])} "
+            f"on car-circle, above GSRL-5's {span(gsrl)} there (step 1), at training safety "
+            f"{span([r.summary['safety_mean'] for r in flat], '{:.2f}')}") in text
+    assert min(map(ret, cmdp["car-circle"])) > max(gsrl)
+    costs = [r.curves["avg_cost"][-1] for r in flat]
+    assert f"the cost of the last 100 episodes is {span(costs, '{:.2f}')}, against 2d = 0.1" in text and min(costs) > 0.1
