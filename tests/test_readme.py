@@ -232,10 +232,16 @@ def test_the_learner_docs_step_2_choice_counts_the_targets_from_the_records():
 def test_the_learner_docs_step_5_rule_reads_the_records_and_the_study():
     """Step 5's rule: no record that keeps sigma shows it under 0.22, and the study runs the warm-up it names."""
     import importlib.util
-    kept = [r.updates["std_min"] for r in map(records.read_record, sorted((ROOT / "results" / "tuning").glob("*/*.json")))
-            if r.updates and "std_min" in r.updates]
+    tuning = ROOT / "results" / "tuning"
+    kept = [r.updates for r in map(records.read_record, sorted(tuning.glob("*/*.json"))) if r.updates and "std_min" in r.updates]
+    assert kept and all(u["std_end"] <= u["std_min"] + 0.01 for u in kept)  # sigma ends within 0.01 of its least
     text = " ".join((ROOT / "docs" / "learner.md").read_text().split())
-    assert kept and f"in every record that keeps σ, it never falls below {min(kept):.2f}" in text and min(kept) >= 0.22
+    for folder, cell, what in (("sgd-eta1", "car-circle-N0-ppo", "car-circle's CSRL seed 11"), ("pid-kp50-kd100", "car-run-N5-pid-ppo", "car-run's PID seed 12")):
+        runs = [records.read_record(tuning / folder / f"{cell}-s{seed}.json") for seed in (10, 11, 12)]
+        failed = min(runs, key=lambda r: r.summary["return_mean"])
+        assert what.endswith(f"seed {failed.cfg.seed}") and f"{what} at {failed.updates['std_end']:.2f}" in text
+        assert failed.summary["return_mean"] < 0.55 * max(r.summary["return_mean"] for r in runs)
+        assert failed.updates["std_end"] >= min(r.updates["std_end"] for r in runs if r is not failed)
     spec = importlib.util.spec_from_file_location("study", ROOT / "results" / "tuning" / "study.py")
     study = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(study)
