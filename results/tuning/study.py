@@ -37,6 +37,8 @@ CANDIDATES = {
     "std-td3-updates": {"lam_lr": 1.0, "agent_opt": (*experiments.AGENT_OPT["td3"], "updates_per_step=1")},
     "std-td3-warmup": {"lam_lr": 1.0, "agent_opt": (*experiments.AGENT_OPT["td3"], "warmup_steps=25000")},
     "warmup-600": {"lam_lr": 1.0, "lam_warmup": 600},  # step 5: OmniSafe's warm-up of the multiplier, a fifth of the run
+    # step 7: the learner steps 1-6 chose, as a whole (both of CleanRL's standards that step 6 took)
+    "std-cleanrl": {"lam_lr": 1.0, "agent_opt": (*experiments.AGENT_OPT["ppo"], "clip_vloss=true", "bootstrap_time_limit=false")},
 }
 ORDER = [  # steps 1 and 2 of the protocol, the most decisive cells first
     *[("sgd-eta0.2", "ball-run", GSRL), ("sgd-eta1", "ball-run", GSRL)],
@@ -57,8 +59,12 @@ ORDER = [  # steps 1 and 2 of the protocol, the most decisive cells first
     # step 6, against sgd-eta1's GSRL-5 rows of step 1; TD3's at its step (step 4 kept 1.0 for it) against
     # sgd-eta1's car-reach rows, with the PID's terms at the end of a TD3 run
     *[(c, task, GSRL) for c in ("std-clip-vloss", "std-time-limit") for task in ("ball-run", "car-run")],
-    # step 5 on the PPO tasks, against sgd-eta1's GSRL-5 rows of step 1 (before the TD3 runs, which take longest)
-    *[("warmup-600", task, GSRL) for task in PPO_TASKS],
+    # step 5 on the PPO tasks, against sgd-eta1's GSRL-5 rows of step 1 (before the TD3 runs, which take longest);
+    # its ball-run seeds 10 and 11 missed a target that sgd-eta1 meets, which decides PPO's part, so its other PPO
+    # cells were dropped from the queue before they ran
+    ("warmup-600", "ball-run", GSRL),
+    # step 7: the chosen PPO learner as a whole, on the four PPO tasks
+    *[("std-cleanrl", task, GSRL) for task in PPO_TASKS],
     # TD3's cells of steps 6, 5 and 3, against sgd-eta1's car-reach rows of step 4
     *[(c, "car-reach", {"N": 5, "delta": 0.1}) for c in ("std-td3-updates", "std-td3-warmup", "warmup-600", "pid-kp50-kd100")],
 ]
