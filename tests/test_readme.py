@@ -250,7 +250,7 @@ def test_the_learner_docs_step_5_rule_reads_the_records_and_the_study():
     cells = [(task, setting) for cand, task, setting in study.ORDER if cand == "warmup-600"]
     assert sorted(task for task, _ in cells) == ["ball-run", "car-reach"]  # the rest dropped once ball-run decided PPO's part
     source = " ".join((ROOT / "results" / "tuning" / "study.py").read_text().replace("#", " ").split())
-    assert "its other PPO cells were dropped from the queue before they ran" in source
+    assert "its other PPO cells were dropped from the queue (ball-circle's seed 10 had run by then" in source
 
 
 def test_the_learner_docs_step_3_reads_the_pids_terms_on_the_other_tasks():

@@ -61,7 +61,7 @@ ORDER = [  # steps 1 and 2 of the protocol, the most decisive cells first
     *[(c, task, GSRL) for c in ("std-clip-vloss", "std-time-limit") for task in ("ball-run", "car-run")],
     # step 5 on the PPO tasks, against sgd-eta1's GSRL-5 rows of step 1 (before the TD3 runs, which take longest);
     # its ball-run seeds 10 and 11 missed a target that sgd-eta1 meets, which decides PPO's part, so its other PPO
-    # cells were dropped from the queue before they ran
+    # cells were dropped from the queue (ball-circle's seed 10 had run by then, and its record stays)
     ("warmup-600", "ball-run", GSRL),
     # step 7: the chosen PPO learner as a whole, on the four PPO tasks
     *[("std-cleanrl", task, GSRL) for task in PPO_TASKS],
