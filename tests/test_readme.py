@@ -318,3 +318,43 @@ def test_the_learner_docs_step_4_reads_the_cmdps_circle_records():
     assert min(map(ret, cmdp["car-circle"])) > max(gsrl)
     costs = [r.curves["avg_cost"][-1] for r in flat]
     assert f"the cost of the last 100 episodes is {span(costs, '{:.2f}')}, against 2d = 0.1" in text and min(costs) > 0.1
+
+
+def test_the_learner_docs_step_6_counts_cleanrls_standards_from_the_records():
+    """Step 6 on PPO: the targets each standard meets on ball-run and car-run, beside sgd-eta1's."""
+    tuning = ROOT / "results" / "tuning"
+    runs = lambda folder, task: [records.read_record(p) for p in sorted((tuning / folder).glob(f"{task}-N5-ppo-s*.json"))]
+    met = lambda folder: [row.endswith("| yes |") for row in generated.targets_table(runs(folder, "*-run")).splitlines()[2:]]
+    paper, clip, limit = met("sgd-eta1"), met("std-clip-vloss"), met("std-time-limit")
+    assert len(paper) == len(clip) == len(limit) == 4 and (sum(clip), sum(limit)) == (3, 4) and clip == paper
+    ball = lambda folder: [r.summary["return_mean"] for r in runs(folder, "ball-run")]
+    car = lambda folder: runs(folder, "car-run")
+    text = " ".join((ROOT / "docs" / "learner.md").read_text().split())
+    assert "meets 3 of the 4 targets on ball-run and car-run, the same 3 as `sgd-eta1`" in text
+    assert (f"seed 12 ends at {car('std-clip-vloss')[2].summary['return_mean']:.2f}, under 250, as `sgd-eta1`'s did "
+            f"({car('sgd-eta1')[2].summary['return_mean']:.2f})") in text
+    span = lambda xs: f"{min(xs):.2f}–{max(xs):.2f}"
+    assert f"its ball-run seeds make {span(ball('std-clip-vloss'))}, under `sgd-eta1`'s {span(ball('sgd-eta1'))}" in text
+    assert max(ball("std-clip-vloss")) < min(ball("sgd-eta1")) and min(ball("std-clip-vloss")) >= 300
+    lim = car("std-time-limit")
+    assert (f"{span([r.summary['return_mean'] for r in lim])} at training safety "
+            f"{min(r.summary['safety_mean'] for r in lim):.2f}–{max(r.summary['safety_mean'] for r in lim):.2f}") in text
+
+
+def test_the_learner_docs_step_5_reads_the_warm_ups_records():
+    """Step 5 on PPO: the warm-up's ball-run seeds, its mechanism at episode 610 and seed 10's lam."""
+    folder = ROOT / "results" / "tuning" / "warmup-600"
+    runs = [records.read_record(folder / f"ball-run-N5-ppo-s{seed}.json") for seed in (10, 11, 12)]
+    text = " ".join((ROOT / "docs" / "learner.md").read_text().replace("−", "-").split())
+    rets = [r.summary["return_mean"] for r in runs]
+    assert ("ball-run seeds end at " + ", ".join(f"{x:.2f}" for x in rets[:2]) + f" and {rets[2]:.2f} (training safety "
+            + ", ".join(f"{r.summary['safety_mean']:.2f}" for r in runs[:2]) + f" and {runs[2].summary['safety_mean']:.2f})") in text
+    assert min(rets) < 300 and not any(r.summary["return_mean"] >= 300 and r.summary["safety_mean"] >= 0.87 for r in runs)
+    at = [r.curves["episode"].index(610) for r in runs]
+    before = [max(lam for e, lam in zip(r.curves["episode"], r.curves["lam"]) if e <= 600) for r in runs]
+    assert before == [0.0, 0.0, 0.0] and all(r.curves["avg_safety"][i] == 0.0 for r, i in zip(runs, at))
+    assert f"running return is {min(r.curves['avg_return'][i] for r, i in zip(runs, at)):.2f}–{max(r.curves['avg_return'][i] for r, i in zip(runs, at)):.2f} at training safety 0.00" in text
+    s10 = runs[0].curves
+    assert f"to {s10['lam'][-1]:.1f} on seed 10, which makes no safe episode after the warm-up" in text and max(s10["avg_safety"][at[0]:]) == 0.0
+    circle = records.read_record(folder / "ball-circle-N5-ppo-s10.json").summary
+    assert f"ball-circle's seed 10 had run: {circle['return_mean']:.1f} at {circle['safety_mean']:.2f}" in text
