@@ -233,7 +233,9 @@ def test_the_learner_docs_step_5_rule_reads_the_records_and_the_study():
     """Step 5's rule: no record that keeps sigma shows it under 0.22, and the study runs the warm-up it names."""
     import importlib.util
     tuning = ROOT / "results" / "tuning"
-    kept = [r.updates for r in map(records.read_record, sorted(tuning.glob("*/*.json"))) if r.updates and "std_min" in r.updates]
+    then = ("5cc7dd9", "48ac810", "8dec773", "a9e88f7", "6e92862", "cfe8d7a")  # the commits of the records the rule read
+    kept = [r.updates for r in map(records.read_record, sorted(tuning.glob("*/*.json")))
+            if r.updates and "std_min" in r.updates and r.commit.removesuffix("+changes") in then]
     assert kept and all(u["std_end"] <= u["std_min"] + 0.01 for u in kept)  # sigma ends within 0.01 of its least
     text = " ".join((ROOT / "docs" / "learner.md").read_text().split())
     for folder, cell, what in (("sgd-eta1", "car-circle-N0-ppo", "car-circle's CSRL seed 11"), ("pid-kp50-kd100", "car-run-N5-pid-ppo", "car-run's PID seed 12")):

@@ -63,8 +63,11 @@ ORDER = [  # steps 1 and 2 of the protocol, the most decisive cells first
     # its ball-run seeds 10 and 11 missed a target that sgd-eta1 meets, which decides PPO's part, so its other PPO
     # cells were dropped from the queue (ball-circle's seed 10 had run by then, and its record stays)
     ("warmup-600", "ball-run", GSRL),
-    # step 7: the chosen PPO learner as a whole, on the four PPO tasks
-    *[("std-cleanrl", task, GSRL) for task in PPO_TASKS],
+    # step 7: the chosen PPO learner as a whole, on the four PPO tasks; its ball-circle seed 10 collapsed, a target
+    # that sgd-eta1 meets, so by step 7's rule its car cells left the queue and the learner with the time limit
+    # alone (std-time-limit) runs on the circles instead
+    *[("std-cleanrl", task, GSRL) for task in ("ball-run", "ball-circle")],
+    *[("std-time-limit", task, GSRL) for task in ("ball-circle", "car-circle")],
     # TD3's cells of steps 6, 5 and 3, against sgd-eta1's car-reach rows of step 4
     *[(c, "car-reach", {"N": 5, "delta": 0.1}) for c in ("std-td3-updates", "std-td3-warmup", "warmup-600", "pid-kp50-kd100")],
 ]
