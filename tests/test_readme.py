@@ -360,3 +360,21 @@ def test_the_learner_docs_step_5_reads_the_warm_ups_records():
     assert f"to {s10['lam'][-1]:.1f} on seed 10, which makes no safe episode after the warm-up" in text and max(s10["avg_safety"][at[0]:]) == 0.0
     circle = records.read_record(folder / "ball-circle-N5-ppo-s10.json").summary
     assert f"ball-circle's seed 10 had run: {circle['return_mean']:.1f} at {circle['safety_mean']:.2f}" in text
+
+
+def test_the_learner_docs_step_7_reads_the_two_standards_records():
+    """Step 7: both standards hold ball-run, and ball-circle's seed 10 collapses where sgd-eta1 holds."""
+    folder = ROOT / "results" / "tuning" / "std-cleanrl"
+    both = {task: [records.read_record(folder / f"{task}-N5-ppo-s{seed}.json") for seed in (10, 11, 12)] for task in ("ball-run", "ball-circle")}
+    ret = lambda r: r.summary["return_mean"]
+    text = " ".join((ROOT / "docs" / "learner.md").read_text().split())
+    ball = both["ball-run"]
+    assert f"hold ball-run ({min(map(ret, ball)):.1f}–{max(map(ret, ball)):.1f} at training safety {min(r.summary['safety_mean'] for r in ball):.2f}–{max(r.summary['safety_mean'] for r in ball):.2f})" in text
+    assert all(ret(r) >= 300 and r.summary["safety_mean"] >= 0.87 for r in ball)
+    s10, rest = both["ball-circle"][0], both["ball-circle"][1:]
+    paper = [ret(r) for r in records_of("sgd-eta1", "ball-circle")]
+    assert ret(s10) < 0.5 * max(map(ret, rest)) and min(paper) >= 0.5 * max(paper)
+    assert f"seed 10 collapses: {ret(s10):.1f} against seed 12's {ret(rest[1]):.1f}, where `sgd-eta1`'s seeds hold ({min(paper):.1f}–{max(paper):.1f})" in text
+    assert s10.cfg.window == 100 and s10.curves["avg_safety"][-1] == 1.0 and f"with λ at {s10.curves['lam'][-1]:.1f}" in text
+    ends = [r.updates["std_end"] for r in both["ball-circle"]]
+    assert ends[0] == max(ends) and f"its σ is the largest of the three ({ends[0]:.2f})" in text
