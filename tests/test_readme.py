@@ -375,6 +375,7 @@ def test_the_learner_docs_step_7_reads_the_two_standards_records():
     paper = [ret(r) for r in records_of("sgd-eta1", "ball-circle")]
     assert ret(s10) < 0.5 * max(map(ret, rest)) and min(paper) >= 0.5 * max(paper)
     assert f"seed 10 collapses: {ret(s10):.1f} against seed 12's {ret(rest[1]):.1f}, where `sgd-eta1`'s seeds hold ({min(paper):.1f}–{max(paper):.1f})" in text
+    assert f"seed 10 collapses ({ret(s10):.1f} against {ret(rest[1]):.1f}) and the unclipped learner's seeds hold" in text  # item 12
     assert s10.cfg.window == 100 and s10.curves["avg_safety"][-1] == 1.0 and f"with λ at {s10.curves['lam'][-1]:.1f}" in text
     ends = [r.updates["std_end"] for r in both["ball-circle"]]
     assert ends[0] == max(ends) and f"its σ is the largest of the three ({ends[0]:.2f})" in text
