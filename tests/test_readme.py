@@ -379,3 +379,27 @@ def test_the_learner_docs_step_7_reads_the_two_standards_records():
     assert s10.cfg.window == 100 and s10.curves["avg_safety"][-1] == 1.0 and f"with λ at {s10.curves['lam'][-1]:.1f}" in text
     ends = [r.updates["std_end"] for r in both["ball-circle"]]
     assert ends[0] == max(ends) and f"its σ is the largest of the three ({ends[0]:.2f})" in text
+
+
+def test_the_learner_docs_step_7_reads_the_time_limits_circle_records():
+    """Step 7's second learner, the time limit alone: ball-circle's seed 12 collapses, with the overshoot's shape."""
+    folder = ROOT / "results" / "tuning" / "std-time-limit"
+    runs = [records.read_record(folder / f"ball-circle-N5-ppo-s{seed}.json") for seed in (10, 11, 12)]
+    ret = lambda r: r.summary["return_mean"]
+    text = " ".join((ROOT / "docs" / "learner.md").read_text().split())
+    s12 = runs[2]
+    assert ret(s12) < 0.5 * max(map(ret, runs)) and min(map(ret, records_of("sgd-eta1", "ball-circle"))) >= 0.5 * max(map(ret, records_of("sgd-eta1", "ball-circle")))
+    assert f"ball-circle's seeds 10 and 11 ({ret(runs[0]):.1f} and {ret(runs[1]):.1f}) but not seed 12: {ret(s12):.1f}, safe in each of its last 100 episodes with λ at {s12.curves['lam'][-1]:.1f}" in text
+    assert s12.curves["avg_safety"][-1] == 1.0 and f"collapses ({ret(s12):.1f} against {max(map(ret, runs)):.1f})" in text  # item 15
+    c, at = s12.curves, s12.curves["episode"].index
+    assert f"λ reaches {c['lam'][at(310)]:.1f} by episode 310, at training safety {c['avg_safety'][at(310)]:.2f}" in text
+    assert max(c["lam"][:at(310) + 1]) == max(c["lam"])  # the peak is by then
+    assert (f"({c['avg_return'][at(610)]:.1f} at episode 610, {c['avg_return'][at(2710)]:.1f} at episode 2710, where λ is "
+            f"{c['lam'][at(2710)]:.1f})") in text
+    paper = generated.targets_table(records_of("sgd-eta1", "*")).splitlines()[2:]
+    missed = [row.split(" | ")[0] for row in paper if not row.endswith("| yes |")]
+    assert len(paper) == 6 and missed == ["| car-run, GSRL-5: return ≥ 250 at training safety ≥ 0.93",
+                                          "| car-circle, GSRL-5: no collapse (every seed's return ≥ 0.5 × the best seed's)"]
+    assert f"which meets {len(paper) - len(missed)} of step 1's 6 targets" in text
+    car, circle = records_of("sgd-eta1", "car-run")[2].summary, records_of("sgd-eta1", "car-circle")[1].summary
+    assert f"car-run's seed 12 ({car['return_mean']:.2f} at {car['safety_mean']:.2f})" in text and f"seed 11 collapsing ({circle['return_mean']:.1f})" in text
