@@ -28,9 +28,9 @@ REPEATS = 3
 SETTINGS = {"unpinned": {},
             "pinned avx2": {"MKL_CBWR": "AVX2", "ATEN_CPU_CAPABILITY": "avx2"},
             "pinned compatible": {"MKL_CBWR": "COMPATIBLE", "ATEN_CPU_CAPABILITY": "default"}}
-# The reference rows were written with the dual's band b = 1, the default until c10b25c: the run names it, so that
-# the rows compare machines, not commits.
-RUN = ["--env", "ball-run", "--N", "5", "--episodes", "60", "--seed", "0", "--dual-band", "1", "--no-live", "--vector", "sync"]
+# The reference rows are the default learner's; they were written again for the paper's dual step (the bounded dual
+# they were first written with has left the code), so a reference compares machines at one commit.
+RUN = ["--env", "ball-run", "--N", "5", "--episodes", "60", "--seed", "0", "--no-live", "--vector", "sync"]
 
 
 def rows(setting: dict) -> tuple[list[str], float]:
