@@ -396,6 +396,11 @@ def test_the_learner_docs_step_7_reads_the_time_limits_circle_records():
     assert max(c["lam"][:at(310) + 1]) == max(c["lam"])  # the peak is by then
     assert (f"({c['avg_return'][at(610)]:.1f} at episode 610, {c['avg_return'][at(2710)]:.1f} at episode 2710, where λ is "
             f"{c['lam'][at(2710)]:.1f})") in text
+    car = [records.read_record(folder / f"car-circle-N5-ppo-s{seed}.json") for seed in (10, 11, 12)]
+    span = lambda xs, f="{:.1f}": f"{f.format(min(xs))}–{f.format(max(xs))}"
+    assert min(map(ret, car)) >= 0.5 * max(map(ret, car))
+    assert (f"makes {span([ret(r) for r in car])} at training safety {span([r.summary['safety_mean'] for r in car], '{:.2f}')}, "
+            f"over-safe with λ at {span([r.curves['lam'][-1] for r in car])}") in text
     paper = generated.targets_table(records_of("sgd-eta1", "*")).splitlines()[2:]
     missed = [row.split(" | ")[0] for row in paper if not row.endswith("| yes |")]
     assert len(paper) == 6 and missed == ["| car-run, GSRL-5: return ≥ 250 at training safety ≥ 0.93",
