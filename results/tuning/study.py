@@ -68,8 +68,9 @@ ORDER = [  # steps 1 and 2 of the protocol, the most decisive cells first
     # alone (std-time-limit) runs on the circles instead
     *[("std-cleanrl", task, GSRL) for task in ("ball-run", "ball-circle")],
     *[("std-time-limit", task, GSRL) for task in ("ball-circle", "car-circle")],
-    # TD3's cells of steps 6, 5 and 3, against sgd-eta1's car-reach rows of step 4
-    *[(c, "car-reach", {"N": 5, "delta": 0.1}) for c in ("std-td3-updates", "std-td3-warmup", "warmup-600", "pid-kp50-kd100")],
+    # TD3's cells of steps 6, 5 and 3, against sgd-eta1's car-reach rows of step 4; the author's update rate last,
+    # since at 4x the gradient steps a run takes about 2 h beside another
+    *[(c, "car-reach", {"N": 5, "delta": 0.1}) for c in ("std-td3-warmup", "warmup-600", "pid-kp50-kd100", "std-td3-updates")],
 ]
 
 
