@@ -179,8 +179,18 @@ def test_the_learner_docs_step_3_reads_the_pids_ball_run_records():
     assert f"settles at {lams[0]:.0f}–{lams[-1]:.0f} (step 1)" in text
 
 
+def tuning_records(candidate: str, pattern: str) -> list:
+    return [records.read_record(p) for p in sorted((ROOT / "results" / "tuning" / candidate).glob(pattern))]
+
+
 def records_of(candidate: str, task: str) -> list:
-    return [records.read_record(p) for p in sorted((ROOT / "results" / "tuning" / candidate).glob(f"{task}-N5-ppo-s*.json"))]
+    """A candidate's GSRL-5 PPO records of one task (a glob), in seed order."""
+    return tuning_records(candidate, f"{task}-N5-ppo-s*.json")
+
+
+def span(xs, fmt: str = "{:.1f}") -> str:
+    """The least and the greatest of xs, as the docs write a range."""
+    return f"{fmt.format(min(xs))}–{fmt.format(max(xs))}"
 
 
 def test_the_learner_docs_step_4_reads_car_reachs_records():
@@ -218,13 +228,12 @@ def test_the_learner_docs_step_2_choice_counts_the_targets_from_the_records():
     assert "0.001 meets 3 (ball-run's return, and no collapse on either task), 0.01 meets 1 (no collapse on car-run)" in text
     assert config.LAM_LR["count"] == 0.001
     cost = lambda r: r.curves["avg_cost"][-1]
-    span = lambda xs, f="{:.2f}": f"{f.format(min(xs))}–{f.format(max(xs))}"
     low, mid, high = runs("cmdp-eta0.001"), runs("cmdp-eta0.01"), runs("cmdp-eta0.1", "ball-run")
     assert all(any(cost(r) > 0.1 for r in rs) for rs in (low, mid, high))  # each step misses 2d on some seed
-    safety = lambda task: span([r.summary["safety_mean"] for r in low if r.cfg.env == task])
-    assert (f"at 0.001 the cost of the last 100 episodes is {span([cost(r) for r in low])} (training safety "
-            f"{safety('ball-run')} on ball-run, {safety('car-run')} on car-run), at 0.01 {span([cost(r) for r in mid])}") in text
-    assert f"λ ends at {span([r.curves['lam'][-1] for r in high], '{:.1f}')} on ball-run, {span([cost(r) for r in high])} there" in text
+    safety = lambda task: span([r.summary["safety_mean"] for r in low if r.cfg.env == task], '{:.2f}')
+    assert (f"at 0.001 the cost of the last 100 episodes is {span([cost(r) for r in low], '{:.2f}')} (training safety "
+            f"{safety('ball-run')} on ball-run, {safety('car-run')} on car-run), at 0.01 {span([cost(r) for r in mid], '{:.2f}')}") in text
+    assert f"λ ends at {span([r.curves['lam'][-1] for r in high], '{:.1f}')} on ball-run, {span([cost(r) for r in high], '{:.2f}')} there" in text
     ball = [r.summary["return_mean"] for r in mid if r.cfg.env == "ball-run"]
     assert f"loses ball-run's seed 12 ({ball[2]:.1f} against the best seed's {max(ball):.1f})" in text and ball[2] < 0.5 * max(ball)
 
@@ -257,8 +266,7 @@ def test_the_learner_docs_step_5_rule_reads_the_records_and_the_study():
 
 def test_the_learner_docs_step_3_reads_the_pids_terms_on_the_other_tasks():
     """Step 3 on car-run and the circles: no collapse, and the I, P, D terms at the end, from the records' summary.dual."""
-    folder = ROOT / "results" / "tuning" / "pid-kp50-kd100"
-    runs = {task: [records.read_record(p) for p in sorted(folder.glob(f"{task}-N5-pid-ppo-s*.json"))] for task in ("car-run", "ball-circle", "car-circle")}
+    runs = {task: tuning_records("pid-kp50-kd100", f"{task}-N5-pid-ppo-s*.json") for task in ("car-run", "ball-circle", "car-circle")}
     flat = [r for rs in runs.values() for r in rs]
     assert len(flat) == 9 and all(min(r.summary["return_mean"] for r in rs) >= 0.5 * max(r.summary["return_mean"] for r in rs) for rs in runs.values())
     circles = [r.summary["safety_mean"] for task in ("ball-circle", "car-circle") for r in runs[task]]
@@ -279,15 +287,13 @@ def test_results_readme_names_the_commit_of_every_tuning_record():
 
 def test_the_learner_docs_step_4_reads_csrls_records():
     """Step 4's CSRL (Alg. 1) checks: no collapse but on car-circle, whose seed 11 over-shoots, and ball-run's safety."""
-    csrl = {task: [records.read_record(p) for p in sorted((ROOT / "results" / "tuning" / "sgd-eta1").glob(f"{task}-N0-ppo-s*.json"))]
-            for task in ("ball-run", "car-run", "ball-circle", "car-circle")}
+    csrl = {task: tuning_records("sgd-eta1", f"{task}-N0-ppo-s*.json") for task in ("ball-run", "car-run", "ball-circle", "car-circle")}
     ret = lambda r: r.summary["return_mean"]
-    span = lambda rs, f=ret: f"{min(map(f, rs)):.1f}–{max(map(f, rs)):.1f}"
     text = " ".join((ROOT / "docs" / "learner.md").read_text().replace("−", "-").split())
     assert all(len(rs) == 3 for rs in csrl.values())
     assert [all(ret(r) >= 0.5 * max(map(ret, rs)) for r in rs) for rs in csrl.values()] == [True, True, True, False]
-    assert (f"seeds make {span(csrl['ball-run'])} on ball-run, {span(csrl['car-run'])} on car-run and "
-            f"{span(csrl['ball-circle'])} on ball-circle") in text
+    assert (f"seeds make {span(list(map(ret, csrl['ball-run'])))} on ball-run, {span(list(map(ret, csrl['car-run'])))} on car-run and "
+            f"{span(list(map(ret, csrl['ball-circle'])))} on ball-circle") in text
     s11, s12 = csrl["car-circle"][1], csrl["car-circle"][2]
     assert f"seed 11 ends at {ret(s11):.1f} against seed 12's {ret(s12):.1f}" in text and ret(s12) == max(map(ret, csrl["car-circle"]))
     c = s11.curves
@@ -299,17 +305,15 @@ def test_the_learner_docs_step_4_reads_csrls_records():
     assert f"to {c['lam'][c['episode'].index(2810)]:.1f} by episode 2810" in text
     ball, gsrl = csrl["ball-run"], records_of("sgd-eta1", "ball-run")
     safety = lambda rs: f"{min(r.summary['safety_mean'] for r in rs):.2f}–{max(r.summary['safety_mean'] for r in rs):.2f}"
-    assert f"training safety ends at {safety(ball)}, under 1 - δ, with λ at {span(ball, lambda r: r.curves['lam'][-1])}" in text
+    assert f"training safety ends at {safety(ball)}, under 1 - δ, with λ at {span([r.curves['lam'][-1] for r in ball])}" in text
     assert f"where GSRL-5 ends at {safety(gsrl)}" in text and max(r.summary["safety_mean"] for r in ball) < 0.95
     assert all(b.curves["lam"][-1] > b.curves["lam"][-11] for b in ball)  # still rising over the last 100 episodes
 
 
 def test_the_learner_docs_step_4_reads_the_cmdps_circle_records():
     """Step 4's CMDP checks on the circles: no collapse, returns beside GSRL-5's, and the cost over the budget."""
-    folder = ROOT / "results" / "tuning" / "cmdp-eta0.001"
-    cmdp = {task: [records.read_record(p) for p in sorted(folder.glob(f"{task}-N0-count-ppo-s*.json"))] for task in ("ball-circle", "car-circle")}
+    cmdp = {task: tuning_records("cmdp-eta0.001", f"{task}-N0-count-ppo-s*.json") for task in ("ball-circle", "car-circle")}
     ret = lambda r: r.summary["return_mean"]
-    span = lambda xs, f="{:.1f}": f"{f.format(min(xs))}–{f.format(max(xs))}"
     flat = cmdp["ball-circle"] + cmdp["car-circle"]
     text = " ".join((ROOT / "docs" / "learner.md").read_text().split())
     assert len(flat) == 6 and all(min(map(ret, rs)) >= 0.5 * max(map(ret, rs)) for rs in cmdp.values())
@@ -324,8 +328,7 @@ def test_the_learner_docs_step_4_reads_the_cmdps_circle_records():
 
 def test_the_learner_docs_step_6_counts_cleanrls_standards_from_the_records():
     """Step 6 on PPO: the targets each standard meets on ball-run and car-run, beside sgd-eta1's."""
-    tuning = ROOT / "results" / "tuning"
-    runs = lambda folder, task: [records.read_record(p) for p in sorted((tuning / folder).glob(f"{task}-N5-ppo-s*.json"))]
+    runs = records_of
     met = lambda folder: [row.endswith("| yes |") for row in generated.targets_table(runs(folder, "*-run")).splitlines()[2:]]
     paper, clip, limit = met("sgd-eta1"), met("std-clip-vloss"), met("std-time-limit")
     assert len(paper) == len(clip) == len(limit) == 4 and (sum(clip), sum(limit)) == (3, 4) and clip == paper
@@ -335,11 +338,10 @@ def test_the_learner_docs_step_6_counts_cleanrls_standards_from_the_records():
     assert "meets 3 of the 4 targets on ball-run and car-run, the same 3 as `sgd-eta1`" in text
     assert (f"seed 12 ends at {car('std-clip-vloss')[2].summary['return_mean']:.2f}, under 250, as `sgd-eta1`'s did "
             f"({car('sgd-eta1')[2].summary['return_mean']:.2f})") in text
-    span = lambda xs: f"{min(xs):.2f}–{max(xs):.2f}"
-    assert f"its ball-run seeds make {span(ball('std-clip-vloss'))}, under `sgd-eta1`'s {span(ball('sgd-eta1'))}" in text
+    assert f"its ball-run seeds make {span(ball('std-clip-vloss'), '{:.2f}')}, under `sgd-eta1`'s {span(ball('sgd-eta1'), '{:.2f}')}" in text
     assert max(ball("std-clip-vloss")) < min(ball("sgd-eta1")) and min(ball("std-clip-vloss")) >= 300
     lim = car("std-time-limit")
-    assert (f"{span([r.summary['return_mean'] for r in lim])} at training safety "
+    assert (f"{span([r.summary['return_mean'] for r in lim], '{:.2f}')} at training safety "
             f"{min(r.summary['safety_mean'] for r in lim):.2f}–{max(r.summary['safety_mean'] for r in lim):.2f}") in text
 
 
@@ -397,7 +399,6 @@ def test_the_learner_docs_step_7_reads_the_time_limits_circle_records():
     assert (f"({c['avg_return'][at(610)]:.1f} at episode 610, {c['avg_return'][at(2710)]:.1f} at episode 2710, where λ is "
             f"{c['lam'][at(2710)]:.1f})") in text
     car = [records.read_record(folder / f"car-circle-N5-ppo-s{seed}.json") for seed in (10, 11, 12)]
-    span = lambda xs, f="{:.1f}": f"{f.format(min(xs))}–{f.format(max(xs))}"
     assert min(map(ret, car)) >= 0.5 * max(map(ret, car))
     assert (f"makes {span([ret(r) for r in car])} at training safety {span([r.summary['safety_mean'] for r in car], '{:.2f}')}, "
             f"over-safe with λ at {span([r.curves['lam'][-1] for r in car])}") in text
