@@ -47,7 +47,7 @@ class TD3Config:
     noise_clip: float = field(default=0.5, metadata={"help": "target-smoothing noise clipped to ±noise_clip"})
     policy_delay: int = field(default=2, metadata={"help": "critic steps per actor and target step"})
     expl_noise: float = field(default=0.1, metadata={"help": "std σ of the Gaussian exploration noise"})
-    warmup_steps: int = field(default=10_000, metadata={"help": "transitions of uniform random actions before learning"})
+    warmup_steps: int = field(default=25_000, metadata={"help": "transitions of uniform random actions before learning (the author's 25 000)"})
     buffer_size: int = field(default=1_000_000, metadata={"help": "replay capacity; the oldest are overwritten"})
     updates_per_step: float = field(default=0.25, metadata={"help": "gradient steps per stored transition (one per 4: half the time of one per step, docs/learner.md)"})
     lam_in_reward_units: bool = field(default=True, metadata={"help": "λ weighs g in units of the reward's scale: the actor maximises r + λ·(1 − γ)·σ_G·g"})

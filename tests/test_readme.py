@@ -345,6 +345,23 @@ def test_the_learner_docs_step_6_counts_cleanrls_standards_from_the_records():
             f"{min(r.summary['safety_mean'] for r in lim):.2f}–{max(r.summary['safety_mean'] for r in lim):.2f}") in text
 
 
+def test_the_learner_docs_item_18_reads_the_random_transitions_records():
+    """Item 18: the author's 25 000 random transitions beat 10 000 on car-reach, which meets no target, so 25 000 is
+    TD3's default."""
+    from agents.td3 import TD3Config
+    reach = lambda cand: tuning_records(cand, "car-reach-N5-delta0.1-td3-s*.json")
+    std, dep = reach("std-td3-warmup"), reach("sgd-eta1")
+    meets = lambda r: r.summary["return_mean"] >= 1.5 and r.summary["safety_mean"] >= 0.85
+    assert TD3Config().warmup_steps == 25_000 and not any(map(meets, dep)) and len(dep) == 3
+    assert all(r.cfg.agent_config().warmup_steps == 10_000 for r in dep)
+    assert all(r.cfg.agent_config().warmup_steps == 25_000 for r in std)
+    text = " ".join((ROOT / "docs" / "learner.md").read_text().replace("−", "-").split())
+    at = " and ".join(f"{r.summary['return_mean']:.1f} at {r.summary['safety_mean']:.2f}" for r in std[:2])
+    assert f"makes {at} on seeds 10 and 11" in text
+    assert (f"where 10 000 made {span([r.summary['return_mean'] for r in dep], '{:.2f}').replace('–', ' to ')} at "
+            f"{span([r.summary['safety_mean'] for r in dep], '{:.2f}')} (step 4)") in text
+
+
 def test_the_learner_docs_step_5_reads_the_warm_ups_records():
     """Step 5 on PPO: the warm-up's ball-run seeds, its mechanism at episode 610 and seed 10's lam."""
     folder = ROOT / "results" / "tuning" / "warmup-600"

@@ -69,7 +69,8 @@ ORDER = [  # steps 1 and 2 of the protocol, the most decisive cells first
     *[("std-cleanrl", task, GSRL) for task in ("ball-run", "ball-circle")],
     *[("std-time-limit", task, GSRL) for task in ("ball-circle", "car-circle")],
     # TD3's cells of steps 6, 5 and 3, against sgd-eta1's car-reach rows of step 4; the author's update rate last,
-    # since at 4x the gradient steps a run takes about 2 h beside another
+    # since at 4x the gradient steps a run takes about 2 h beside another. std-td3-warmup's seeds 10 and 11 made the
+    # author's 25 000 random transitions TD3's default (step 6), so the cells after it run on 25 000
     *[(c, "car-reach", {"N": 5, "delta": 0.1}) for c in ("std-td3-warmup", "warmup-600", "pid-kp50-kd100", "std-td3-updates")],
 ]
 
