@@ -258,8 +258,8 @@ def test_the_learner_docs_step_5_rule_reads_the_records_and_the_study():
     spec.loader.exec_module(study)
     warm = study.CANDIDATES["warmup-600"]["lam_warmup"]
     assert warm * 5 == config.Config().episodes and f"in the first {warm} of the {config.Config().episodes} episodes, a fifth" in text
-    cells = [(task, setting) for cand, task, setting in study.ORDER if cand == "warmup-600"]
-    assert sorted(task for task, _ in cells) == ["ball-run", "car-reach"]  # the rest dropped once ball-run decided PPO's part
+    cells = [(task, setting) for cand, task, setting, *_ in study.ORDER if cand == "warmup-600"]
+    assert sorted({task for task, _ in cells}) == ["ball-run", "car-reach"]  # the rest dropped once ball-run decided PPO's part
     source = " ".join((ROOT / "results" / "tuning" / "study.py").read_text().replace("#", " ").split())
     assert "its other PPO cells were dropped from the queue (ball-circle's seed 10 had run by then" in source
 

@@ -68,18 +68,23 @@ ORDER = [  # steps 1 and 2 of the protocol, the most decisive cells first
     # alone (std-time-limit) runs on the circles instead
     *[("std-cleanrl", task, GSRL) for task in ("ball-run", "ball-circle")],
     *[("std-time-limit", task, GSRL) for task in ("ball-circle", "car-circle")],
-    # TD3's cells of steps 6, 5 and 3, against sgd-eta1's car-reach rows of step 4; the author's update rate last,
-    # since at 4x the gradient steps a run takes about 2 h beside another. std-td3-warmup's seeds 10 and 11 made the
-    # author's 25 000 random transitions TD3's default (step 6), so the cells after it run on 25 000
-    *[(c, "car-reach", {"N": 5, "delta": 0.1}) for c in ("std-td3-warmup", "warmup-600", "pid-kp50-kd100", "std-td3-updates")],
+    # TD3's cells of steps 6, 5 and 3, against sgd-eta1's car-reach rows of step 4. std-td3-warmup's seeds 10 and 11
+    # made the author's 25 000 random transitions TD3's default (step 6), so the cells after it run on 25 000. Seed by
+    # seed, the most decisive first: the author's update rate takes about 1 h a run beside another, so its seed 10
+    # runs beside the others' cells; a candidate whose seed misses the car-reach target cannot be taken (the target is
+    # every seed's), and its later seeds then leave the queue
+    ("std-td3-warmup", "car-reach", {"N": 5, "delta": 0.1}),
+    *[(c, "car-reach", {"N": 5, "delta": 0.1}, (seed,)) for c, seed in (
+        ("warmup-600", 10), ("std-td3-updates", 10), ("pid-kp50-kd100", 10), ("warmup-600", 11), ("warmup-600", 12),
+        ("pid-kp50-kd100", 11), ("pid-kp50-kd100", 12), ("std-td3-updates", 11), ("std-td3-updates", 12))],
 ]
 
 
 def jobs() -> list[tuple[dict, str]]:
-    """(Config fields, records folder) of every run, in ORDER and seed order."""
+    """(Config fields, records folder) of every run, in ORDER and seed order (an entry's fourth item: its seeds)."""
     out = []
-    for candidate, task, setting in ORDER:
-        for seed in SEEDS:
+    for candidate, task, setting, *seeds in ORDER:
+        for seed in (seeds[0] if seeds else SEEDS):
             base = {"out": str(ROOT / "runs-tuning" / candidate), "live": False}
             cfg = experiments.grid_config(base, task, seed, **setting, **CANDIDATES[candidate])
             out.append((asdict(cfg), str(ROOT / "results" / "tuning" / candidate)))
