@@ -356,8 +356,8 @@ def test_the_learner_docs_item_18_reads_the_random_transitions_records():
     assert all(r.cfg.agent_config().warmup_steps == 10_000 for r in dep)
     assert all(r.cfg.agent_config().warmup_steps == 25_000 for r in std)
     text = " ".join((ROOT / "docs" / "learner.md").read_text().replace("−", "-").split())
-    at = " and ".join(f"{r.summary['return_mean']:.1f} at {r.summary['safety_mean']:.2f}" for r in std[:2])
-    assert f"makes {at} on seeds 10 and 11" in text
+    at = [f"{r.summary['return_mean']:.1f} at {r.summary['safety_mean']:.2f}" for r in std]
+    assert len(std) == 3 and not any(map(meets, std)) and f"makes {at[0]}, {at[1]} and {at[2]} on seeds 10–12" in text
     assert (f"where 10 000 made {span([r.summary['return_mean'] for r in dep], '{:.2f}').replace('–', ' to ')} at "
             f"{span([r.summary['safety_mean'] for r in dep], '{:.2f}')} (step 4)") in text
 
