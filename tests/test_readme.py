@@ -381,6 +381,27 @@ def test_the_learner_docs_step_5_reads_the_warm_ups_records():
     assert f"ball-circle's seed 10 had run: {circle['return_mean']:.1f} at {circle['safety_mean']:.2f}" in text
 
 
+def test_the_learner_docs_step_5_reads_the_warm_ups_car_reach_records():
+    """Step 5 on TD3: seed 11 misses car-reach's target, λ peaks lower than without the warm-up, and the return at
+    episode 610 is higher."""
+    reach = lambda cand: tuning_records(cand, "car-reach-N5-delta0.1-td3-s*.json")
+    warm, base = reach("warmup-600"), reach("std-td3-warmup")
+    assert [r.cfg.seed for r in warm] == [10, 11] and all(r.cfg.agent_config().warmup_steps == 25_000 for r in warm)
+    meets = lambda r: r.summary["return_mean"] >= 1.5 and r.summary["safety_mean"] >= 0.85
+    assert meets(warm[0]) and not meets(warm[1])
+    text = " ".join((ROOT / "docs" / "learner.md").read_text().replace("−", "-").split())
+    at = [f"{r.summary['return_mean']:.2f} at {r.summary['safety_mean']:.2f}" for r in warm]
+    assert f"its seeds end at {at[0]} and {at[1]}, so seed 11 misses the target" in text
+    peak = lambda runs: span([max(r.curves["lam"]) for r in runs])
+    assert f"λ peaks at {peak(warm)}, against `std-td3-warmup`'s {peak(base)}" in text
+    at610 = lambda runs, key: [r.curves[key][r.curves["episode"].index(610)] for r in runs]
+    assert max(at610(base, "avg_return")) < min(at610(warm, "avg_return"))
+    assert (f"at episode 610 the running return is {span(at610(warm, 'avg_return'), '{:.2f}')} (training safety "
+            f"{span(at610(warm, 'avg_safety'), '{:.2f}')}), where `std-td3-warmup`'s seeds were at "
+            f"{span(at610(base, 'avg_return'), '{:.2f}').replace('–', ' to ')}") in text
+    assert f"on `std-td3-warmup`'s {span([r.summary['return_mean'] for r in base], '{:.2f}')} at the end" in text
+
+
 def test_the_learner_docs_step_7_reads_the_two_standards_records():
     """Step 7: both standards hold ball-run, and ball-circle's seed 10 collapses where sgd-eta1 holds."""
     folder = ROOT / "results" / "tuning" / "std-cleanrl"
