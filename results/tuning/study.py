@@ -72,11 +72,12 @@ ORDER = [  # steps 1 and 2 of the protocol, the most decisive cells first
     # made the author's 25 000 random transitions TD3's default (step 6), so the cells after it run on 25 000. Seed by
     # seed, the most decisive first: the author's update rate takes about 1 h a run beside another, so its seed 10
     # runs beside the others' cells; a candidate whose seed misses the car-reach target cannot be taken (the target is
-    # every seed's), and its later seeds then leave the queue: the warm-up's seed 11 missed it, so its seed 12 left
+    # every seed's), and its later seeds then leave the queue: the warm-up's seed 11 missed it, so its seed 12 left,
+    # and the author's update rate's seed 10 missed it, so its seeds 11 and 12 left
     ("std-td3-warmup", "car-reach", {"N": 5, "delta": 0.1}),
     *[(c, "car-reach", {"N": 5, "delta": 0.1}, (seed,)) for c, seed in (
         ("warmup-600", 10), ("std-td3-updates", 10), ("pid-kp50-kd100", 10), ("warmup-600", 11),
-        ("pid-kp50-kd100", 11), ("pid-kp50-kd100", 12), ("std-td3-updates", 11), ("std-td3-updates", 12))],
+        ("pid-kp50-kd100", 11), ("pid-kp50-kd100", 12))],
 ]
 
 
