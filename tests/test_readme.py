@@ -381,6 +381,24 @@ def test_the_learner_docs_step_5_reads_the_warm_ups_records():
     assert f"ball-circle's seed 10 had run: {circle['return_mean']:.1f} at {circle['safety_mean']:.2f}" in text
 
 
+def test_the_learner_docs_item_17_reads_the_update_rates_record():
+    """Item 17: one gradient step per env step answers lam sooner on car-reach but misses the target, so 0.25 stays."""
+    from agents.td3 import TD3Config
+    author = tuning_records("std-td3-updates", "car-reach-N5-delta0.1-td3-s*.json")
+    quarter = tuning_records("std-td3-warmup", "car-reach-N5-delta0.1-td3-s10.json")[0]
+    assert [r.cfg.seed for r in author] == [10] and author[0].cfg.agent_config().updates_per_step == 1.0
+    assert TD3Config().updates_per_step == 0.25 and quarter.cfg.agent_config().updates_per_step == 0.25
+    r = author[0]
+    assert not (r.summary["return_mean"] >= 1.5 and r.summary["safety_mean"] >= 0.85)
+    peak = lambda c: max(zip(c["lam"], c["episode"]), key=lambda le: le[0])
+    (a, ea), (q, eq) = peak(r.curves), peak(quarter.curves)
+    text = " ".join((ROOT / "docs" / "learner.md").read_text().split())
+    assert ea < eq and f"(its peak {a:.1f} at episode {ea}, against {q:.1f} at episode {eq} at one per 4, seed 10)" in text
+    assert f"ends at {r.summary['return_mean']:.2f} at {r.summary['safety_mean']:.2f}, under the target" in text
+    t, t0 = r.summary["wall_time_s"], quarter.summary["wall_time_s"]
+    assert f"in {t / t0:.1f} times the wall time ({t:.0f} s against {t0:.0f} s)" in text
+
+
 def test_the_learner_docs_step_5_reads_the_warm_ups_car_reach_records():
     """Step 5 on TD3: seed 11 misses car-reach's target, λ peaks lower than without the warm-up, and the return at
     episode 610 is higher."""
