@@ -3,6 +3,7 @@ is remade from the records (`generated.generated_blocks`, which `make docs` writ
 its records fails here."""
 import difflib
 import re
+import statistics
 from pathlib import Path
 
 import pytest
@@ -397,6 +398,23 @@ def test_the_learner_docs_item_17_reads_the_update_rates_record():
     assert f"ends at {r.summary['return_mean']:.2f} at {r.summary['safety_mean']:.2f}, under the target" in text
     t, t0 = r.summary["wall_time_s"], quarter.summary["wall_time_s"]
     assert f"in {t / t0:.1f} times the wall time ({t:.0f} s against {t0:.0f} s)" in text
+
+
+def test_the_learner_docs_close_the_study_with_the_chosen_learners_targets():
+    """The closing section: the count of targets met is the generated table's, and car-run's seed 12 as described."""
+    doc = (ROOT / "docs" / "learner.md").read_text()
+    block = doc[doc.index("### What the chosen learner meets"):doc.index("## Two critics")]
+    rows = [line for line in block.splitlines() if line.startswith("| ") and not line.startswith("| target")]
+    met = sum(line.endswith("| yes |") for line in rows)
+    assert all(line.endswith(("| yes |", "| no |")) for line in rows)  # every seed of every cell has run
+    text = " ".join(block.split())
+    assert f"It meets {met} of these {len(rows)} targets." in text
+    c = records.read_record(ROOT / "results" / "tuning" / "sgd-eta1" / "car-run-N5-ppo-s12.json").curves
+    top = max(range(len(c["lam"])), key=c["lam"].__getitem__)
+    since = c["episode"].index(110)
+    assert (f"λ climbs for {c['episode'][top]} episodes, to {c['lam'][top]:.1f}, while its running training safety averages "
+            f"{statistics.fmean(c['avg_safety'][since:top + 1]):.2f} over episodes 110–{c['episode'][top]}, under 1 - δ") in text.replace("−", "-")
+    assert f"(training safety {c['avg_safety'][-1]:.2f} at the end, λ still at {c['lam'][-1]:.1f})" in text
 
 
 def test_the_learner_docs_step_5_reads_the_warm_ups_car_reach_records():
