@@ -346,6 +346,22 @@ def test_the_learner_docs_step_6_counts_cleanrls_standards_from_the_records():
             f"{min(r.summary['safety_mean'] for r in lim):.2f}–{max(r.summary['safety_mean'] for r in lim):.2f}") in text
 
 
+def test_the_learner_docs_step_3_reads_the_pids_terms_on_car_reach():
+    """Step 3 on TD3: the PID's car-reach seeds, and the I, P, D terms at the end, from the records' summary.dual."""
+    runs = tuning_records("pid-kp50-kd100", "car-reach-N5-pid-delta0.1-td3-s*.json")
+    assert [r.cfg.seed for r in runs] == [10, 11, 12] and all(r.cfg.agent_config().warmup_steps == 25_000 for r in runs)
+    text = " ".join((ROOT / "docs" / "learner.md").read_text().replace("−", "-").split())
+    at = [f"{r.summary['return_mean']:.2f} at {r.summary['safety_mean']:.2f}" for r in runs]
+    assert f"the PID makes {at[0]}, {at[1]} and {at[2]}, under the target of 1.5" in text
+    assert not any(r.summary["return_mean"] >= 1.5 and r.summary["safety_mean"] >= 0.85 for r in runs)
+    duals = [r.summary["dual"] for r in runs]
+    assert f"λ is {duals[0]['lam']:.2f}, {duals[1]['lam']:.2f} and {duals[2]['lam']:.2f}" in text
+    terms = "; ".join(f"I = {d['terms'][0]:.2f}, P = {d['terms'][1]:.2f} on seed {r.cfg.seed}" for d, r in zip(duals, runs))
+    assert f"the terms are {terms}, where P carries half of λ; D is 0 on every seed" in text
+    assert all(d["terms"][2] == 0 for d in duals) and all(abs(sum(d["terms"]) - d["lam"]) < 1e-9 for d in duals)
+    assert 0.45 <= duals[2]["terms"][1] / duals[2]["lam"] <= 0.55  # "P carries half of lam"
+
+
 def test_the_learner_docs_item_18_reads_the_random_transitions_records():
     """Item 18: the author's 25 000 random transitions beat 10 000 on car-reach, which meets no target, so 25 000 is
     TD3's default."""
