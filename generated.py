@@ -209,7 +209,7 @@ def targets_table(runs: list[Run], seeds: int = 3) -> str:
     def target(what, members, shown, passes):
         if members:
             verdict = ("no" if not all(map(passes, members)) else "yes" if len(members) == seeds
-                       else f"{seeds - len(members)} of {seeds} seeds to come")
+                       else f"{seeds - len(members)} of {seeds} seeds not run")
             rows.append(f"| {what} | {' / '.join(map(shown, members))} | {verdict} |")
     floor = 0.90 if any(r.cfg.dual == "pid" for r in runs) else 0.87  # the PID is asked for more: it is the robust option
     target(f"ball-run, GSRL-5: return ≥ 300 at training safety ≥ {floor:.2f}", cell("ball-run", "GSRL-5"), at,

@@ -104,7 +104,7 @@ def test_a_target_is_met_only_when_every_seed_passes():
     row = lambda runs, what: next(line for line in generated.targets_table(runs).splitlines() if line.startswith(what))
     cost = "| ball-run, the CMDP at d = δ: cost"
     assert row(runs, cost).endswith("| 0.00 / 0.10 / 0.11 | no |")  # 0.1 is on the bound and passes; 0.11 fails
-    assert row(runs[:2], cost).endswith("| 1 of 3 seeds to come |") and row(runs[:1] * 3, cost).endswith("| yes |")
+    assert row(runs[:2], cost).endswith("| 1 of 3 seeds not run |") and row(runs[:1] * 3, cost).endswith("| yes |")
     assert row(runs, "| ball-run, the CMDP at d = δ: return ≥ 300").endswith("| yes |")
     collapsed = [fake("ball-run", "CSRL (eq. 4)", 12, 170.0, 0.95)]
     assert row(runs[:2] + collapsed, "| ball-run, CSRL (eq. 4): no collapse").endswith("| 350.0 / 350.0 / 170.0 | no |")
