@@ -198,7 +198,7 @@ def readme_frontier(runs: list[Run], env: str, N: int = 5) -> str:
 def targets_table(runs: list[Run], seeds: int = 3) -> str:
     """What the default learner must do (docs/learner.md, the protocol), checked against the records of one candidate:
     one row per target that has records, its seeds' values, and whether it is met ("yes" when every seed has a record
-    and passes, "no" as soon as one seed fails, otherwise how many seeds are still to come)."""
+    and passes, "no" as soon as one seed fails, otherwise how many seeds have not run)."""
     def cell(env, name, delta=0.05):
         return sorted((r for r in runs if r.cfg.env == env and setting_name(r.cfg).removesuffix(" (PID)") == name and r.cfg.delta == delta
                        and r.cfg.budget in (None, delta)), key=lambda r: r.cfg.seed)
