@@ -26,11 +26,13 @@ def test_generated_blocks_are_remade_from_their_records(path):
     assert text == expected, f"{path.name}'s generated blocks drifted from their records (`make docs` remakes them):\n{diff}"
 
 
-def test_the_readme_and_the_learner_doc_have_their_generated_blocks():
-    """Table 1's and the frontiers' blocks return to the README with their grid's records; the study's targets are
-    read in docs/learner.md as its records land."""
-    kinds = lambda path: {m[1].split()[0] for m in generated.GENERATED.findall(path.read_text())}
-    assert kinds(ROOT / "docs" / "learner.md") == {"seeds", "targets"}
+def test_the_readme_and_the_docs_have_their_generated_blocks():
+    """Table 1's and the three frontiers' blocks are in the README, the per-task claims and tables in docs/table1.md,
+    and the study's tables and targets in docs/learner.md, each remade from its records as they land."""
+    blocks = lambda path: [m[1] for m in generated.GENERATED.findall(path.read_text())]
+    assert sorted(blocks(ROOT / "README.md")) == ["frontier of ball-circle", "frontier of ball-run", "frontier of car-reach", "table1"]
+    table1 = blocks(ROOT / "docs" / "table1.md")
+    assert table1 == ["claims", *["seeds"] * 6] and {m[1].split()[0] for m in generated.GENERATED.findall((ROOT / "docs" / "learner.md").read_text())} == {"seeds", "targets"}
 
 
 def fake(env, setting, seed, ret, safety, det=1.0, sto=0.9, cost=0.0):
