@@ -282,10 +282,13 @@ def test_the_learner_docs_step_3_reads_the_pids_terms_on_the_other_tasks():
 
 
 def test_results_readme_names_the_commit_of_every_tuning_record():
-    """A record names the commit that made it; results/README.md names each of those commits."""
+    """A record names the commit that made it; results/README.md names each of those commits, and the grid's
+    records come from one commit."""
     made_by = {records.read_record(p).commit.removesuffix("+changes") for p in (ROOT / "results" / "tuning").glob("*/*.json")}
     text = (ROOT / "results" / "README.md").read_text()
     assert made_by and sorted(c for c in made_by if f"`{c}`" not in text) == []
+    grid = {records.read_record(p).commit for p in (ROOT / "results" / "records").glob("*.json")}
+    assert len(grid) <= 1 and all(f"in each record's `commit`: `{c}`" in text for c in grid)
 
 
 def test_the_learner_docs_step_4_reads_csrls_records():
