@@ -1,0 +1,60 @@
+"""docs/table1.md's reading of each task, checked against the grid's records (results/records/): every number and
+"every" in the prose is computed here from the records it summarises. A task's test runs once its 18 records are in."""
+from pathlib import Path
+
+import pytest
+
+import records
+
+ROOT = Path(__file__).resolve().parent.parent
+TEXT = " ".join((ROOT / "docs" / "table1.md").read_text().replace("−", "-").split())
+SETTINGS = ("unconstrained", "N0", "N0-count", "N199", "N5", "N5-pid")
+
+
+def task(env: str, algo: str = "ppo") -> dict[str, list]:
+    """The task's six settings' records, seeds 0-2; skips the test until all 18 have landed."""
+    paths = {name: [ROOT / "results" / "records" / f"{env}-{name}-{algo}-s{seed}.json" for seed in (0, 1, 2)] for name in SETTINGS}
+    if not all(p.is_file() for ps in paths.values() for p in ps):
+        pytest.skip(f"{env}'s 18 records are not all in yet")
+    return {name: [records.read_record(p) for p in ps] for name, ps in paths.items()}
+
+
+ret, safety = (lambda r: r.summary["return_mean"]), (lambda r: r.summary["safety_mean"])
+span = lambda xs, fmt="{:.1f}": f"{fmt.format(min(xs))}–{fmt.format(max(xs))}"
+
+
+def at(c: dict, episode: int, key: str):
+    return c[key][c["episode"].index(episode)]
+
+
+def test_ball_run_reading():
+    t = task("ball-run")
+    g, csrl, pid, cmdp, psrl = t["N5"], t["N0"], t["N5-pid"], t["N0-count"], t["N199"]
+    assert ret(g[1]) < 0.5 * max(map(ret, g))
+    assert f"GSRL-5's seed 1 collapses** ({ret(g[1]):.1f} at training safety {safety(g[1]):.2f}, against {ret(g[0]):.1f} and {ret(g[2]):.1f})" in TEXT
+    tuning = [records.read_record(ROOT / "results" / "tuning" / "sgd-eta1" / f"ball-run-N5-ppo-s{s}.json") for s in (10, 11, 12)]
+    assert f"held at this step ({span(list(map(ret, tuning)), '{:.2f}')}" in TEXT
+    c = g[1].curves
+    top = max(range(len(c["lam"])), key=c["lam"].__getitem__)
+    assert f"λ climbs to {c['lam'][top]:.1f} by episode {c['episode'][top]} while the policy is still unsafe" in TEXT
+    assert (f"while the policy is still unsafe (training safety {at(c, 600, 'avg_safety'):.2f} at episode 600, at a running "
+            f"return of {at(c, 600, 'avg_return'):.1f})") in TEXT and at(c, 600, "avg_safety") < 0.95
+    after = c["episode"].index(800)
+    assert max(c["avg_return"][after:]) < 0 and f"(at most {max(c['avg_return'][after:]):.1f}), at training safety {span(c['avg_safety'][after:], '{:.2f}')}, while λ comes down only to {c['lam'][-1]:.1f}" in TEXT
+    s0 = csrl[0]
+    assert ret(s0) < 0.5 * max(map(ret, csrl)) and f"seed 0 collapses as well** ({ret(s0):.1f} at {safety(s0):.2f}, λ {s0.curves['lam'][-1]:.1f} at the end" in TEXT
+    assert f"seeds end at {ret(csrl[1]):.1f} at {safety(csrl[1]):.2f} and {ret(csrl[2]):.1f} at {safety(csrl[2]):.2f}" in TEXT
+    assert min(map(ret, pid)) >= 0.5 * max(map(ret, pid))
+    assert f"The PID holds every seed** ({span(list(map(ret, pid)))} at {span(list(map(safety, pid)), '{:.2f}')})" in TEXT
+    p2 = pid[2].curves
+    ptop = max(range(len(p2["lam"])), key=p2["lam"].__getitem__)
+    assert f"λ peaks at {p2['lam'][ptop]:.1f} by episode {p2['episode'][ptop]}, at a training safety of {p2['avg_safety'][ptop]:.2f}, and which still ends at {ret(pid[2]):.1f}" in TEXT
+    cost = [r.curves["avg_cost"][-1] for r in cmdp]
+    assert min(cost) > 0.1 and f"{span(list(map(ret, cmdp)))} at training safety {span(list(map(safety, cmdp)), '{:.2f}')}, its last 100 episodes costing {span(cost, '{:.2f}')} against 2d = 0.1, with λ at {span([r.curves['lam'][-1] for r in cmdp])}" in TEXT
+    constrained = [r for name in ("N0", "N0-count", "N5", "N5-pid") for r in t[name]]
+    mean_safety = lambda runs: sum(map(safety, runs)) / len(runs)
+    assert all(mean_safety(cmdp) < mean_safety(t[name]) for name in ("N0", "N5", "N5-pid"))
+    assert all(safety(r) == 0 for r in psrl) and f"λ climbs to {span([r.curves['lam'][-1] for r in psrl])}" in TEXT
+    assert f"left to the reward: {span(list(map(ret, psrl)))}, against the unconstrained {span(list(map(ret, t['unconstrained'])))}" in TEXT
+    assert all(r.eval["safe_rate"] == 1.0 for r in constrained) and f"whose training safety is {safety(g[0]):.2f}" in TEXT
+    assert f"the safe rates spread ({span([r.eval['stochastic']['safe_rate'] for r in constrained], '{:.2f}')})" in TEXT
