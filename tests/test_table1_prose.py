@@ -4,6 +4,7 @@ from pathlib import Path
 
 import pytest
 
+import experiments
 import records
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -58,3 +59,30 @@ def test_ball_run_reading():
     assert f"left to the reward: {span(list(map(ret, psrl)))}, against the unconstrained {span(list(map(ret, t['unconstrained'])))}" in TEXT
     assert all(r.eval["safe_rate"] == 1.0 for r in constrained) and f"whose training safety is {safety(g[0]):.2f}" in TEXT
     assert f"the safe rates spread ({span([r.eval['stochastic']['safe_rate'] for r in constrained], '{:.2f}')})" in TEXT
+
+
+def test_ball_circle_reading():
+    t = task("ball-circle")
+    g, csrl, pid, cmdp, psrl = t["N5"], t["N0"], t["N5-pid"], t["N0-count"], t["N199"]
+    best = max(g, key=ret)
+    assert ret(g[2]) < 0.5 * ret(best) and f"({ret(g[2]):.1f} against {ret(best):.1f}, at training safety {safety(g[2]):.2f})" in TEXT
+    c = g[2].curves
+    i, j = c["episode"].index(400), c["episode"].index(2000)
+    assert f"λ is already {at(c, 200, 'lam'):.1f} at episode 200, at a training safety of {at(c, 200, 'avg_safety'):.2f}" in TEXT
+    assert f"the running return stays at {span(c['avg_return'][i:j + 1])} while λ stays at {span(c['lam'][i:j + 1])}" in TEXT
+    for runs in (csrl, cmdp):
+        assert min(map(ret, runs)) >= 0.5 * max(map(ret, runs))
+    assert (f"at {span(list(map(ret, csrl)))} (training safety {span(list(map(safety, csrl)), '{:.2f}')}) and "
+            f"{span(list(map(ret, cmdp)))} ({span(list(map(safety, cmdp)), '{:.2f}')})") in TEXT
+    safer = sum(safety(a) > safety(b) for a, b in zip(g, csrl))
+    assert f"which is safer on {safer} of the 3 seeds" in TEXT
+    assert min(map(ret, pid)) >= 0.5 * max(map(ret, pid))
+    others = [r for name in ("N0", "N0-count", "N5") for r in t[name]]
+    over_safe = lambda runs: any("s" in experiments.seed_marks(r, runs) for r in runs)
+    assert not over_safe(pid) and all(over_safe(t[name]) for name in ("N0", "N0-count", "N5"))
+    assert f"training safety {span(list(map(safety, pid)), '{:.2f}')}, at {span(list(map(ret, pid)))}" in TEXT
+    assert (f"training safety {span(list(map(safety, psrl)), '{:.2f}')}, λ at {span([r.curves['lam'][-1] for r in psrl])}, return "
+            f"{span(list(map(ret, psrl)))}, whose mean is under each constrained setting's mean and the unconstrained seeds' "
+            f"{span(list(map(ret, t['unconstrained'])))}") in TEXT
+    mean = lambda runs: sum(map(ret, runs)) / len(runs)
+    assert all(mean(psrl) < mean(t[name]) for name in ("N0", "N0-count", "N5", "N5-pid")) and max(map(ret, psrl)) < min(map(ret, t["unconstrained"]))
