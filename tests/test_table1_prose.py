@@ -86,3 +86,25 @@ def test_ball_circle_reading():
             f"{span(list(map(ret, t['unconstrained'])))}") in TEXT
     mean = lambda runs: sum(map(ret, runs)) / len(runs)
     assert all(mean(psrl) < mean(t[name]) for name in ("N0", "N0-count", "N5", "N5-pid")) and max(map(ret, psrl)) < min(map(ret, t["unconstrained"]))
+
+
+def test_ball_reach_reading():
+    t = task("ball-reach")
+    on_s = [r for name in ("N0", "N5", "N5-pid", "N199") for r in t[name]]
+    goals = lambda runs: [r.eval["goals_per_episode"] for r in runs]
+    assert max(map(ret, on_s)) < 1
+    assert (f"{span(list(map(ret, on_s)), '{:.2f}').replace('–', ' to ')}), and its deterministic policy reaches "
+            f"{span(goals(on_s), '{:.3f}')} goals per episode, against the unconstrained policy's {span(goals(t['unconstrained']), '{:.3f}')}") in TEXT
+    g = t["N5"]
+    best = [max(range(len(r.curves["episode"])), key=r.curves["avg_return"].__getitem__) for r in g]
+    assert (f"its best running return is {span([r.curves['avg_return'][i] for r, i in zip(g, best)], '{:.2f}')}, by episodes "
+            f"{span([r.curves['episode'][i] for r, i in zip(g, best)], '{}')}, at training safety "
+            f"{span([r.curves['avg_safety'][i] for r, i in zip(g, best)], '{:.2f}')}, while λ kept climbing (to "
+            f"{span([r.curves['lam'][-1] for r in g])} at the end)") in TEXT
+    assert all(r.curves["lam"][-1] > r.curves["lam"][i] for r, i in zip(g, best))
+    cmdp = t["N0-count"]
+    assert min(goals(cmdp)) > max(goals(on_s)) and max(map(safety, cmdp)) < 0.95
+    assert (f"{span(list(map(ret, cmdp)), '{:.2f}')} at training safety {span(list(map(safety, cmdp)), '{:.2f}')}, under 1 - δ on every "
+            f"seed, its deterministic policy reaching {span(goals(cmdp), '{:.3f}')} goals per episode, with λ at {span([r.curves['lam'][-1] for r in cmdp])}") in TEXT
+    u = t["unconstrained"]
+    assert f"**Unconstrained**: {span(list(map(ret, u)), '{:.2f}')} at training safety {span(list(map(safety, u)), '{:.2f}')}" in TEXT
