@@ -281,6 +281,18 @@ def test_the_learner_docs_step_3_reads_the_pids_terms_on_the_other_tasks():
     assert f"the integral carries {100 * min(share):.0f}–{100 * max(share):.0f} % of λ" in text
 
 
+def test_results_readme_times_make_runs_run_from_the_records():
+    """The wall times results/README gives for `make run`'s run, and the README's minutes, are the records'."""
+    wall = lambda paths: [records.read_record(p).summary["wall_time_s"] for p in paths]
+    tuning = wall(sorted((ROOT / "results" / "tuning").glob("sgd-eta*/ball-run-N5-ppo-s*.json")))
+    grid = wall(sorted((ROOT / "results" / "records").glob("ball-run-N5-ppo-s*.json")))
+    text = " ".join((ROOT / "results" / "README.md").read_text().split())
+    assert f"took {span(tuning, '{:.0f}')} s in the tuning study" in text
+    assert len(grid) == 3 and f"and {span(grid, '{:.0f}')} s in Table 1's grid" in text
+    assert 120 <= min(tuning + grid) and max(tuning + grid) <= 270  # "about 2 to 4½ minutes"
+    assert "about 2 to 4½ minutes" in " ".join((ROOT / "README.md").read_text().split())
+
+
 def test_results_readme_names_the_commit_of_every_tuning_record():
     """A record names the commit that made it; results/README.md names each of those commits, and the grid's
     records come from one commit."""
