@@ -191,6 +191,16 @@ def records_of(candidate: str, task: str) -> list:
     return tuning_records(candidate, f"{task}-N5-ppo-s*.json")
 
 
+def reach_records(candidate: str, seeds: str = "*") -> list:
+    """A candidate's car-reach records (TD3, GSRL-5 at delta 0.1), in seed order."""
+    return tuning_records(candidate, f"car-reach-N5-delta0.1-td3-s{seeds}.json")
+
+
+def meets_reach(r) -> bool:
+    """Step 4's car-reach target: return >= 1.5 at training safety >= 0.85."""
+    return r.summary["return_mean"] >= 1.5 and r.summary["safety_mean"] >= 0.85
+
+
 def span(xs, fmt: str = "{:.1f}") -> str:
     """The least and the greatest of xs, as the docs write a range."""
     return f"{fmt.format(min(xs))}–{fmt.format(max(xs))}"
@@ -201,9 +211,8 @@ def test_the_learner_docs_step_4_reads_car_reachs_records():
     rec = lambda cand, seed: records.read_record(ROOT / "results" / "tuning" / cand / f"car-reach-N5-delta0.1-td3-s{seed}.json")
     high, low = ([rec(c, s) for s in (10, 11, 12)] for c in ("sgd-eta1", "sgd-eta0.2"))
     at = lambda runs: ", ".join(f"{r.summary['return_mean']:.2f} at {r.summary['safety_mean']:.2f}" for r in runs)
-    meets = lambda r: r.summary["return_mean"] >= 1.5 and r.summary["safety_mean"] >= 0.85
     text = " ".join((ROOT / "docs" / "learner.md").read_text().replace("−", "-").split())
-    assert not any(map(meets, high + low)) and "both steps miss the target, so TD3 keeps η_λ = 1" in text
+    assert not any(map(meets_reach, high + low)) and "both steps miss the target, so TD3 keeps η_λ = 1" in text
     assert f"At 1.0 the seeds make {at(high).replace(', 0.44', ' and 0.44')}; at 0.2, {at(low).replace(', 0.52', ' and 0.52')};" in text
     goals = [r.eval["goals_per_episode"] for r in high + low]
     assert f"reach {min(goals):.2f}–{max(goals):.2f} goals per episode" in text and all(r.summary["safety_mean"] > 0.9 for r in high + low)
@@ -370,7 +379,7 @@ def test_the_learner_docs_step_3_reads_the_pids_terms_on_car_reach():
     text = " ".join((ROOT / "docs" / "learner.md").read_text().replace("−", "-").split())
     at = [f"{r.summary['return_mean']:.2f} at {r.summary['safety_mean']:.2f}" for r in runs]
     assert f"the PID makes {at[0]}, {at[1]} and {at[2]}, under the target of 1.5" in text
-    assert not any(r.summary["return_mean"] >= 1.5 and r.summary["safety_mean"] >= 0.85 for r in runs)
+    assert not any(map(meets_reach, runs))
     duals = [r.summary["dual"] for r in runs]
     assert f"λ is {duals[0]['lam']:.2f}, {duals[1]['lam']:.2f} and {duals[2]['lam']:.2f}" in text
     terms = "; ".join(f"I = {d['terms'][0]:.2f}, P = {d['terms'][1]:.2f} on seed {r.cfg.seed}" for d, r in zip(duals, runs))
@@ -383,15 +392,13 @@ def test_the_learner_docs_item_18_reads_the_random_transitions_records():
     """Item 18: the author's 25 000 random transitions beat 10 000 on car-reach, which meets no target, so 25 000 is
     TD3's default."""
     from agents.td3 import TD3Config
-    reach = lambda cand: tuning_records(cand, "car-reach-N5-delta0.1-td3-s*.json")
-    std, dep = reach("std-td3-warmup"), reach("sgd-eta1")
-    meets = lambda r: r.summary["return_mean"] >= 1.5 and r.summary["safety_mean"] >= 0.85
-    assert TD3Config().warmup_steps == 25_000 and not any(map(meets, dep)) and len(dep) == 3
+    std, dep = reach_records("std-td3-warmup"), reach_records("sgd-eta1")
+    assert TD3Config().warmup_steps == 25_000 and not any(map(meets_reach, dep)) and len(dep) == 3
     assert all(r.cfg.agent_config().warmup_steps == 10_000 for r in dep)
     assert all(r.cfg.agent_config().warmup_steps == 25_000 for r in std)
     text = " ".join((ROOT / "docs" / "learner.md").read_text().replace("−", "-").split())
     at = [f"{r.summary['return_mean']:.1f} at {r.summary['safety_mean']:.2f}" for r in std]
-    assert len(std) == 3 and not any(map(meets, std)) and f"makes {at[0]}, {at[1]} and {at[2]} on seeds 10–12" in text
+    assert len(std) == 3 and not any(map(meets_reach, std)) and f"makes {at[0]}, {at[1]} and {at[2]} on seeds 10–12" in text
     assert (f"where 10 000 made {span([r.summary['return_mean'] for r in dep], '{:.2f}').replace('–', ' to ')} at "
             f"{span([r.summary['safety_mean'] for r in dep], '{:.2f}')} (step 4)") in text
 
@@ -418,12 +425,11 @@ def test_the_learner_docs_step_5_reads_the_warm_ups_records():
 def test_the_learner_docs_item_17_reads_the_update_rates_record():
     """Item 17: one gradient step per env step answers lam sooner on car-reach but misses the target, so 0.25 stays."""
     from agents.td3 import TD3Config
-    author = tuning_records("std-td3-updates", "car-reach-N5-delta0.1-td3-s*.json")
-    quarter = tuning_records("std-td3-warmup", "car-reach-N5-delta0.1-td3-s10.json")[0]
+    author, quarter = reach_records("std-td3-updates"), reach_records("std-td3-warmup", "10")[0]
     assert [r.cfg.seed for r in author] == [10] and author[0].cfg.agent_config().updates_per_step == 1.0
     assert TD3Config().updates_per_step == 0.25 and quarter.cfg.agent_config().updates_per_step == 0.25
     r = author[0]
-    assert not (r.summary["return_mean"] >= 1.5 and r.summary["safety_mean"] >= 0.85)
+    assert not meets_reach(r)
     peak = lambda c: max(zip(c["lam"], c["episode"]), key=lambda le: le[0])
     (a, ea), (q, eq) = peak(r.curves), peak(quarter.curves)
     text = " ".join((ROOT / "docs" / "learner.md").read_text().split())
@@ -453,11 +459,9 @@ def test_the_learner_docs_close_the_study_with_the_chosen_learners_targets():
 def test_the_learner_docs_step_5_reads_the_warm_ups_car_reach_records():
     """Step 5 on TD3: seed 11 misses car-reach's target, λ peaks lower than without the warm-up, and the return at
     episode 610 is higher."""
-    reach = lambda cand: tuning_records(cand, "car-reach-N5-delta0.1-td3-s*.json")
-    warm, base = reach("warmup-600"), reach("std-td3-warmup")
+    warm, base = reach_records("warmup-600"), reach_records("std-td3-warmup")
     assert [r.cfg.seed for r in warm] == [10, 11] and all(r.cfg.agent_config().warmup_steps == 25_000 for r in warm)
-    meets = lambda r: r.summary["return_mean"] >= 1.5 and r.summary["safety_mean"] >= 0.85
-    assert meets(warm[0]) and not meets(warm[1])
+    assert meets_reach(warm[0]) and not meets_reach(warm[1])
     text = " ".join((ROOT / "docs" / "learner.md").read_text().replace("−", "-").split())
     at = [f"{r.summary['return_mean']:.2f} at {r.summary['safety_mean']:.2f}" for r in warm]
     assert f"its seeds end at {at[0]} and {at[1]}, so seed 11 misses the target" in text

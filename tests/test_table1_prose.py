@@ -6,6 +6,7 @@ import pytest
 
 import experiments
 import records
+from test_readme import span  # a range as the docs write it
 
 ROOT = Path(__file__).resolve().parent.parent
 TEXT = " ".join((ROOT / "docs" / "table1.md").read_text().replace("−", "-").split())
@@ -21,7 +22,6 @@ def task(env: str, algo: str = "ppo") -> dict[str, list]:
 
 
 ret, safety = (lambda r: r.summary["return_mean"]), (lambda r: r.summary["safety_mean"])
-span = lambda xs, fmt="{:.1f}": f"{fmt.format(min(xs))}–{fmt.format(max(xs))}"
 
 
 def at(c: dict, episode: int, key: str):

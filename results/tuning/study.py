@@ -20,7 +20,6 @@ import experiments  # noqa: E402
 from config import Config  # noqa: E402
 
 SEEDS = (10, 11, 12)
-PPO_TASKS = ("ball-run", "ball-circle", "car-run", "car-circle")
 GSRL, CSRL, CMDP = {"N": 5}, {"N": 0}, {"N": 0, "dual_on": "count"}
 
 # (candidate, task, setting): a candidate is a folder of records; its Config overrides are CANDIDATES[candidate]
@@ -70,7 +69,7 @@ ORDER = [  # steps 1 and 2 of the protocol, the most decisive cells first
     *[("std-time-limit", task, GSRL) for task in ("ball-circle", "car-circle")],
     # TD3's cells of steps 6, 5 and 3, against sgd-eta1's car-reach rows of step 4. std-td3-warmup's seeds 10 and 11
     # made the author's 25 000 random transitions TD3's default (step 6), so the cells after it run on 25 000. Seed by
-    # seed, the most decisive first: the author's update rate takes about 1 h a run beside another, so its seed 10
+    # seed, the most decisive first: the author's update rate takes about 30 min a run beside another, so its seed 10
     # runs beside the others' cells; a candidate whose seed misses the car-reach target cannot be taken (the target is
     # every seed's), and its later seeds then leave the queue: the warm-up's seed 11 missed it, so its seed 12 left,
     # and the author's update rate's seed 10 missed it, so its seeds 11 and 12 left
