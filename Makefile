@@ -59,8 +59,8 @@ frontier: install       ## return against safety on ball-run, ball-circle and ca
 	$(PY) experiments.py frontier --env ball-circle --seeds 0,1,2
 	$(PY) experiments.py frontier --env car-reach --seeds 0,1,2   # its budgets follow its cost scale (experiments.BUDGETS)
 
-docs: install           ## remake the generated blocks of README.md and docs/*.md (Table 1, frontiers, the study's rows) from their records
-	$(PY) generated.py README.md docs/*.md
+docs: install           ## remake the generated blocks of README.md, results/README.md and docs/*.md (Table 1, frontiers, the study's rows, the grid's compute) from their records
+	$(PY) generated.py README.md results/README.md docs/*.md
 
 # The README's GIFs: seed 0 of each setting, trained for the paper's 3000 episodes into runs/ unless there
 # already (an interrupted run resumes), then the first episode of a 200-episode eval, filmed. The runs are

@@ -104,6 +104,21 @@ def made_by(runs: list[Run]) -> str:
             + (f", trained on {' and '.join(machines)}" if machines else "") + ".\n")
 
 
+def compute_table(runs: list[Run]) -> str:
+    """The grid's compute from its records' `summary.wall_time_s` (training only, from episode 1 to the last, summed
+    over an interrupted run's pieces; the evaluations are not counted): per task and learner, how many runs, the
+    least and the longest run, and their sum; then the sum over all."""
+    by = {}
+    for r in runs:
+        by.setdefault((r.cfg.env, r.cfg.algo), []).append(r.summary["wall_time_s"])
+    hours = lambda ts: f"{sum(ts) / 3600:.1f} h"
+    lines = ["| task, learner | runs | one run's training | all runs' training |", "|---|---|---|---|"]
+    lines += [f"| {env}, {algo.upper()} | {len(ts)} | {min(ts):.0f}–{max(ts):.0f} s | {hours(ts)} |" for (env, algo), ts in by.items()]
+    every = [t for ts in by.values() for t in ts]
+    lines.append(f"| all | {len(every)} | {min(every):.0f}–{max(every):.0f} s | {hours(every)} |")
+    return "\n".join(lines) + "\n"
+
+
 def curve_verdict(ours: list[tuple[float, float]], theirs: list[tuple[float, float]]) -> str:
     """Where one frontier lies against another, each a list of (safety, return) points: "lies above" when each of
     their points is matched or beaten in both by one of ours, "lies below" when each of ours is by one of theirs,
@@ -234,7 +249,7 @@ def targets_table(runs: list[Run], seeds: int = 3) -> str:
     return "\n".join([f"| target{span} | per seed | met |", "|---|---|---|", *rows]) + "\n"
 
 
-GENERATED = re.compile(r"(<!-- (table1|claims|frontier of \S+|seeds|targets) from (\S+): [^\n]*-->\n)(.*?)(<!-- /(?:table1|claims|frontier|seeds|targets) -->)", re.S)
+GENERATED = re.compile(r"(<!-- (table1|claims|frontier of \S+|seeds|targets|compute) from (\S+): [^\n]*-->\n)(.*?)(<!-- /(?:table1|claims|frontier|seeds|targets|compute) -->)", re.S)
 
 
 def braces(pattern: str) -> list[str]:
@@ -246,7 +261,7 @@ def braces(pattern: str) -> list[str]:
 def generated_blocks(text: str, root: Path) -> str:
     """`text` (a Markdown file) with each generated block remade from the records its marker names, relative to
     `root`: `<!-- table1 from FOLDER: ... -->` (`readme_table1`), `<!-- frontier of TASK from FOLDER: ... -->`
-    (`readme_frontier`), `<!-- claims from FOLDER: ... -->` (`claims_by_task`), `<!-- targets from GLOB: ... -->` (`targets_table`) and `<!-- seeds from GLOB: ... -->` (`seeds_table`, what
+    (`readme_frontier`), `<!-- claims from FOLDER: ... -->` (`claims_by_task`), `<!-- compute from FOLDER: ... -->` (`compute_table`), `<!-- targets from GLOB: ... -->` (`targets_table`) and `<!-- seeds from GLOB: ... -->` (`seeds_table`, what
     `gspd.py plot` prints, its settings in the order of GLOB's `{a,b}` alternatives), each
     closed by its `<!-- /kind -->`. `make docs` writes them; tests/test_readme.py fails when a file differs."""
     def remade(m: re.Match) -> str:
@@ -261,7 +276,7 @@ def generated_blocks(text: str, root: Path) -> str:
         elif kind == "targets":
             body = targets_table(runs)
         else:
-            body = {"table1": readme_table1, "claims": claims_by_task}.get(kind, lambda runs: readme_frontier(runs, kind.split()[-1]))(runs)
+            body = {"table1": readme_table1, "claims": claims_by_task, "compute": compute_table}.get(kind, lambda runs: readme_frontier(runs, kind.split()[-1]))(runs)
         return m[1] + body + m[5]
     return GENERATED.sub(remade, text)
 

@@ -212,10 +212,11 @@ RESULTS = Path(__file__).resolve().parent.parent / "results"
 DRAWS = [(["table"], ["table1.md", *(f"{e}.png" for e in envs.ENV_NAMES)]),
          (["frontier", "--env", "ball-run"], ["frontier-ball-run.md", "frontier-ball-run.png"]),
          (["frontier", "--env", "ball-circle"], ["frontier-ball-circle.md", "frontier-ball-circle.png"]),
+         (["frontier", "--env", "car-reach"], ["frontier-car-reach.md", "frontier-car-reach.png"]),
          (["sweep"], ["nsweep.md", "nsweep.png"])]
 
 
-@pytest.mark.parametrize("args, files", DRAWS, ids=["table", "frontier-ball-run", "frontier-ball-circle", "sweep"])
+@pytest.mark.parametrize("args, files", DRAWS, ids=["table", "frontier-ball-run", "frontier-ball-circle", "frontier-car-reach", "sweep"])
 def test_the_committed_tables_and_figures_are_redrawn_byte_for_byte_from_the_committed_records(tmp_path, args, files):
     if not (RESULTS / files[0]).is_file():
         pytest.skip(f"results/{files[0]} is not drawn yet: its grid is still running")

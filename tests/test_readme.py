@@ -15,10 +15,10 @@ import generated
 import records
 
 ROOT = Path(__file__).resolve().parent.parent
-FILES = [ROOT / "README.md", *sorted((ROOT / "docs").glob("*.md"))]
+FILES = [ROOT / "README.md", ROOT / "results" / "README.md", *sorted((ROOT / "docs").glob("*.md"))]
 
 
-@pytest.mark.parametrize("path", FILES, ids=lambda p: p.name)
+@pytest.mark.parametrize("path", FILES, ids=lambda p: str(p.relative_to(ROOT)))
 def test_generated_blocks_are_remade_from_their_records(path):
     text = path.read_text()
     expected = generated.generated_blocks(text, ROOT)
@@ -57,6 +57,13 @@ def test_a_changed_record_changes_the_block():
     assert generated.VERDICT_RULE in block and "- GSRL-5 is safer than CSRL (Alg. 1): the records weaken it (training 3 of 3" in block
     changed = [fake("ball-run", "GSRL-5", 0, 410.0, 0.5) if (r.cfg.seed, records.setting_name(r.cfg)) == (0, "GSRL-5") else r for r in GRID]
     assert CLAIM + "2 of 3 |" in generated.readme_table1(changed)  # seed 0 is now less safe than CSRL (Alg. 1)
+
+
+def test_the_compute_block_sums_each_tasks_training_time_by_hand():
+    runs = [replace(r, summary={**r.summary, "wall_time_s": t}) for r, t in zip(GRID[:3], (100.0, 200.0, 3300.0))]
+    td3 = replace(fake("car-reach", "GSRL-5", 0, 1.0, 0.9), summary={"wall_time_s": 7200.0})
+    assert generated.compute_table([*runs, td3]).splitlines()[2:] == [
+        "| ball-run, PPO | 3 | 100–3300 s | 1.0 h |", "| car-reach, TD3 | 1 | 7200–7200 s | 2.0 h |", "| all | 4 | 100–7200 s | 3.0 h |"]
 
 
 def test_a_claims_verdict_follows_its_stated_rule():
