@@ -108,3 +108,36 @@ def test_ball_reach_reading():
             f"seed, its deterministic policy reaching {span(goals(cmdp), '{:.3f}')} goals per episode, with λ at {span([r.curves['lam'][-1] for r in cmdp])}") in TEXT
     u = t["unconstrained"]
     assert f"**Unconstrained**: {span(list(map(ret, u)), '{:.2f}')} at training safety {span(list(map(safety, u)), '{:.2f}')}" in TEXT
+
+
+def test_car_run_reading():
+    t = task("car-run")
+    g, csrl, pid, cmdp, psrl = t["N5"], t["N0"], t["N5-pid"], t["N0-count"], t["N199"]
+    for runs in (g, pid, csrl, cmdp):
+        assert min(map(ret, runs)) >= 0.5 * max(map(ret, runs))
+    assert (f"GSRL-5 at {span(list(map(ret, g)))} (training safety {span(list(map(safety, g)), '{:.2f}')}), the PID at "
+            f"{span(list(map(ret, pid)))} ({span(list(map(safety, pid)), '{:.2f}')}) and CSRL (Alg. 1) at {span(list(map(ret, csrl)))} "
+            f"({span(list(map(safety, csrl)), '{:.2f}')})") in TEXT
+    assert all(experiments.paper_point("car-run", m) == p for m, p in (("GSRL-5", (230.29, 0.88)), ("CSRL (Alg. 1)", (240.69, 0.56))))
+    assert min(map(ret, csrl)) > 240.69 and min(map(safety, csrl)) > 0.56  # above the paper's CSRL in both
+    meets = [ret(r) >= 250 and safety(r) >= 0.93 for r in g]
+    assert meets == [True, True, False] and f"seed 2 ends at {ret(g[2]):.1f} at {safety(g[2]):.2f}" in TEXT
+    late = [r.curves["avg_safety"][r.curves["episode"].index(1000):] for r in g]
+    assert max(sum(x) / len(x) for x in late) < 0.95
+    assert f"its running safety averages {span([sum(x) / len(x) for x in late], '{:.2f}')} per seed" in TEXT
+    assert (f"from {span([at(r.curves, 1000, 'lam') for r in g])} at episode 1000 to {span([r.curves['lam'][-1] for r in g])} "
+            "at the end (seed 2's highest λ is its last)") in TEXT and g[2].curves["lam"][-1] == max(g[2].curves["lam"])
+    assert all(r.curves["lam"][-1] > at(r.curves, 1000, "lam") for r in g)
+    cost = [r.curves["avg_cost"][-1] for r in cmdp]
+    mean_safety = lambda runs: sum(map(safety, runs)) / len(runs)
+    assert all(mean_safety(cmdp) < mean_safety(t[name]) for name in ("N0", "N5", "N5-pid")) and min(cost) > 0.1
+    assert (f"{span(list(map(ret, cmdp)))} at training safety {span(list(map(safety, cmdp)), '{:.2f}')}, its last 100 episodes "
+            f"costing {span(cost, '{:.2f}')} against 2d = 0.1; its λ ({span([r.curves['lam'][-1] for r in cmdp])}) is at its "
+            "highest at the end on every seed") in TEXT and all(r.curves["lam"][-1] == max(r.curves["lam"]) for r in cmdp)
+    assert all(safety(r) == 0 for r in psrl) and (f"λ at {span([r.curves['lam'][-1] for r in psrl])}, return {span(list(map(ret, psrl)))}, "
+                                                  f"against the unconstrained {span(list(map(ret, t['unconstrained'])))}") in TEXT
+    constrained = [r for name in ("N0", "N0-count", "N5", "N5-pid") for r in t[name]]
+    least = min(round(r.eval["safe_rate"] * r.eval["episodes"]) for r in constrained)
+    assert f"safe in at least {least} of its 200 episodes" in TEXT and {r.eval["episodes"] for r in constrained} == {200}
+    assert f"its safe rate is {span([r.eval['stochastic']['safe_rate'] for r in constrained], '{:.3f}')}" in TEXT
+    assert max(r.eval["stochastic"]["safe_rate_lower95"] for r in constrained) < 0.95
