@@ -132,14 +132,21 @@ def paper_on_curve(env: str, curve: list[tuple[float, float, float, float]], gsr
     """Where the paper's GSRL point of `env` lies against this GSRL curve, by the training statistic. `curve` holds,
     per δ, (mean safety, mean return, the return's sample std over seeds, δ). The curve is read at the paper's safety,
     linearly between the two points whose safeties bracket it; the paper's return lies on the curve when it is within
-    the larger of those two points' stds of the curve's return there, under or above it otherwise."""
+    the larger of those two points' stds of the curve's return there, under or above it otherwise. Outside the
+    curve's range of safety, the point is compared with the curve's nearest end: under the curve when that end is
+    safer and higher in return by more than its std, above it when that end is less safe and lower by more than it."""
     ret, safety = experiments.paper_point(env, gsrl)
     points = sorted(curve)
     pair = next(((a, b) for a, b in zip(points, points[1:]) if a[0] <= safety <= b[0]), None)
     said = f"The paper's {gsrl} point, {ret:.2f} at {safety:.2f},"
     if pair is None:
-        return (f"{said} lies outside this {gsrl} curve's range of training safety ({points[0][0]:.2f}–{points[-1][0]:.2f}): "
-                "the curve cannot be read at the paper's safety.")
+        s, r, sd, d = points[0] if safety < points[0][0] else points[-1]
+        outside = f"{said} lies outside this {gsrl} curve's range of training safety ({points[0][0]:.2f}–{points[-1][0]:.2f})"
+        if abs(r - ret) <= sd or (r > ret) != (s > safety):
+            return f"{outside}: the curve cannot be read at the paper's safety."
+        return (f"{outside} and {'under' if r > ret else 'above'} it: its nearest end, δ = {d:g}, is "
+                f"{'safer' if s > safety else 'less safe'} at {s:.2f} and makes {r:.2f}, {'more' if r > ret else 'less'} "
+                f"than the paper by more than its return std over seeds ({sd:.2f}).")
     (s0, r0, sd0, d0), (s1, r1, sd1, d1) = pair
     here = r0 if s1 == s0 else r0 + (r1 - r0) * (safety - s0) / (s1 - s0)
     where = "on" if abs(ret - here) <= max(sd0, sd1) else "under" if ret < here else "above"

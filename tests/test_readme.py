@@ -89,7 +89,14 @@ def test_the_paper_point_is_read_against_the_curve_between_its_two_nearest_delta
     assert "between δ = 0.1 and δ = 0.05" in said  # 422 + (409 - 422) * 0.01 / 0.10 = 420.7; stds 2 and 8 < 40.77
     near = [(s, r - 40.0, sd, d) for s, r, sd, d in curve]
     assert "lies on this GSRL-5 curve" in generated.paper_on_curve("ball-run", near, "GSRL-5")  # 0.77 from 380.70, std 8
-    assert "outside this GSRL-5 curve's range of training safety (0.90–0.97)" in generated.paper_on_curve("ball-run", curve[2:] + [(0.90, 1.0, 0.0, 0.1)], "GSRL-5")
+    safe = curve[2:] + [(0.90, 1.0, 0.0, 0.1)]  # every point safer than the paper's 0.87; the safest one low in return
+    assert "outside this GSRL-5 curve's range of training safety (0.90–0.97): the curve cannot be read" in generated.paper_on_curve("ball-run", safe, "GSRL-5")
+    high = [(0.90, 400.0, 10.0, 0.2), *curve[2:]]  # the nearest end is safer and 20.07 higher, more than its std
+    assert ("outside this GSRL-5 curve's range of training safety (0.90–0.97) and under it: its nearest end, δ = 0.2, is "
+            "safer at 0.90 and makes 400.00, more than the paper by more than its return std over seeds (10.00).") in generated.paper_on_curve("ball-run", high, "GSRL-5")
+    assert "cannot be read" in generated.paper_on_curve("ball-run", [(0.90, 385.0, 10.0, 0.2), *curve[2:]], "GSRL-5")  # within its std
+    low = [(0.70, 300.0, 10.0, 0.2), (0.80, 350.0, 10.0, 0.1)]  # less safe than the paper and lower in return
+    assert "(0.70–0.80) and above it: its nearest end, δ = 0.1, is less safe at 0.80 and makes 350.00, less than" in generated.paper_on_curve("ball-run", low, "GSRL-5")
 
 
 def test_the_table1_block_shows_a_grid_in_progress():
