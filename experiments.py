@@ -256,6 +256,11 @@ def paper_points(env: str, N: int) -> list[tuple[str, tuple[float, float]]]:
     return [(m, paper_point(env, m)) for m in ("GSRL-5",) * (N == 5) + ("CSRL (Alg. 1)", "PSRL")]
 
 
+def paper_points_said(env: str, N: int) -> str:
+    """The paper's points of a frontier as its tables say them: "GSRL-5 379.93 at 0.87; CSRL (Alg. 1) ..."."""
+    return "; ".join(f"{m} {r:.2f} at {p:.2f}" for m, (r, p) in paper_points(env, N))
+
+
 def paper_point(env: str, setting: str) -> tuple[float, float]:
     """The paper's (return, training safety) for one of its settings on `env`: "CSRL (Alg. 1)", "PSRL" or "GSRL-5"."""
     text = PAPER[env][{"Unconstrained": 0, "CSRL (Alg. 1)": 1, "PSRL": 3, "GSRL-5": 4}[setting]]
@@ -312,8 +317,7 @@ def frontier(env: str, seeds: list[int], N: int, deltas: list[float], budgets: l
                          + " | ".join(f"{k} / {n} = {k / n:.3f} ({lower:.3f})" for k, n, lower in pooled) + " | "
                          f"{mean_std([r.summary['return_mean'] for r in members])} | "
                          f"{mean_std([r.summary['safety_mean'] for r in members])} |")
-    lines += ["", "The paper's Table 1 points (training statistic, return at safety; the figure's crosses): "
-              + "; ".join(f"{m} {r:.2f} at {p:.2f}" for m, (r, p) in paper_points(env, N)) + "."]
+    lines += ["", f"The paper's Table 1 points (training statistic, return at safety; the figure's crosses): {paper_points_said(env, N)}."]
     text = "\n".join(lines) + "\n"
     results.mkdir(parents=True, exist_ok=True)
     (results / f"frontier-{env}.md").write_text(text)

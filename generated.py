@@ -183,6 +183,8 @@ def readme_frontier(runs: list[Run], env: str, N: int = 5) -> str:
     for delta, d in zip(deltas, budgets):
         lines.append(f"| δ = {delta:g} | {cell(by.get((gsrl, delta), []))} | {cell(by.get((csrl, delta), []))} | d = {d:g} "
                      f"| {cell(by.get((cmdp, d), []))} |")
+    lines += ["", f"The paper's points (its Table 1, return at training safety): {experiments.paper_points_said(env, N)}; "
+              f"drawn as crosses in `results/frontier-{env}.png`."]
     total, have = 3 * len(deltas) * len(seeds), sum(map(len, by.values()))
     if have < total:
         return "\n".join(lines + ["", f"{have} of the frontier's {total} runs have records so far; the rest of this block (which "
