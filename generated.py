@@ -105,9 +105,9 @@ def made_by(runs: list[Run]) -> str:
 
 
 def compute_table(runs: list[Run]) -> str:
-    """The grid's compute from its records' `summary.wall_time_s` (training only, from episode 1 to the last, summed
-    over an interrupted run's pieces; the evaluations are not counted): per task and learner, how many runs, the
-    least and the longest run, and their sum; then the sum over all."""
+    """The grid's compute from its records' `summary.wall_time_s` (training only, from episode 1 to the last; a resumed
+    run goes on from its checkpoint's time, so episodes trained again after a crash count once; the evaluations are
+    not counted): per task and learner, how many runs, the least and the longest run, and their sum; then all runs."""
     by = {}
     for r in runs:
         by.setdefault((r.cfg.env, r.cfg.algo), []).append(r.summary["wall_time_s"])

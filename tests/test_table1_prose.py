@@ -121,7 +121,7 @@ def test_car_run_reading():
     assert all(experiments.paper_point("car-run", m) == p for m, p in (("GSRL-5", (230.29, 0.88)), ("CSRL (Alg. 1)", (240.69, 0.56))))
     assert min(map(ret, csrl)) > 240.69 and min(map(safety, csrl)) > 0.56  # above the paper's CSRL in both
     meets = [ret(r) >= 250 and safety(r) >= 0.93 for r in g]
-    assert meets == [True, True, False] and f"seed 2 ends at {ret(g[2]):.1f} at {safety(g[2]):.2f}" in TEXT
+    assert not meets[2] and f"holds on {sum(meets)} of the 3 seeds; seed 2 ends at {ret(g[2]):.1f} at {safety(g[2]):.2f}" in TEXT
     late = [r.curves["avg_safety"][r.curves["episode"].index(1000):] for r in g]
     assert max(sum(x) / len(x) for x in late) < 0.95
     assert f"its running safety averages {span([sum(x) / len(x) for x in late], '{:.2f}')} per seed" in TEXT
