@@ -275,6 +275,7 @@ def paper_point(env: str, setting: str) -> tuple[float, float]:
 BUDGETS = {"car-reach": (0.05, 1.0, 3.0, 8.0)}
 DEFAULT_BUDGETS = (0.05, 0.5, 2.0, 5.0)
 DELTAS = (0.02, 0.05, 0.1, 0.2)  # delta of GSRL-N and of CSRL (Alg. 1) on a frontier
+FRONTIERS = ("ball-run", "ball-circle", "car-reach")  # the tasks `make frontier` runs, whose frontiers the docs read
 
 
 def frontier_settings(N: int, deltas: list[float], budgets: list[float]) -> list[tuple[str, float, dict]]:

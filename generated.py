@@ -154,11 +154,9 @@ def paper_on_curve(env: str, curve: list[tuple[float, float, float, float]], gsr
             f"{here:.2f} (read between δ = {d0:g} and δ = {d1:g}, whose return stds over seeds are {sd0:.2f} and {sd1:.2f}).")
 
 
-def readme_frontier(runs: list[Run], env: str, N: int = 5) -> str:
-    """The README's frontier block for one task, generated from the records: by target, each method's paper's
-    statistic (return at training safety, mean ± sample std over seeds), then which method is safest in the mean at
-    each target, the CMDP's costs, where GSRL's curve lies against each other method's (`curve_verdict`), and how
-    many policies each evaluation finds safe in every episode."""
+def frontier_runs(runs: list[Run], env: str, N: int = 5) -> tuple[dict, list[float], list[float], list[int]]:
+    """The runs of `env`'s frontier among `runs`, by (method, δ or budget), for the targets and seeds that
+    `experiments.py frontier` runs by default; with those targets (δ, then the budgets, loosest first) and seeds."""
     gsrl, csrl, cmdp = f"GSRL-{N}", "CSRL (Alg. 1)", "CSRL (eq. 4)"
     runs = [r for r in runs if r.cfg.env == env]
     by = {}
@@ -172,6 +170,26 @@ def readme_frontier(runs: list[Run], env: str, N: int = 5) -> str:
     deltas = sorted(experiments.DELTAS, reverse=True)  # the targets and seeds `experiments.py frontier` runs
     budgets = sorted(experiments.BUDGETS.get(env, experiments.DEFAULT_BUDGETS), reverse=True)
     by = {k: [r for r in members if r.cfg.seed in seeds] for k, members in by.items() if k[1] in (deltas if k[0] != cmdp else budgets)}
+    return by, deltas, budgets, seeds
+
+
+def gsrl_on_paper(by: dict, deltas: list[float], env: str, N: int = 5) -> str:
+    """`paper_on_curve` for a complete frontier: the GSRL curve's mean safety, mean return and return std per δ."""
+    members = lambda x: by[f"GSRL-{N}", x]
+    return paper_on_curve(env, [(statistics.fmean(r.summary["safety_mean"] for r in members(x)),
+                                 statistics.fmean(r.summary["return_mean"] for r in members(x)),
+                                 statistics.stdev([r.summary["return_mean"] for r in members(x)]) if len(members(x)) > 1 else 0.0, x)
+                                for x in deltas], f"GSRL-{N}")
+
+
+def readme_frontier(runs: list[Run], env: str, N: int = 5) -> str:
+    """A frontier's block for one task, generated from the records: by target, each method's paper's statistic
+    (return at training safety, mean ± sample std over seeds), then which method is safest in the mean at each
+    target, the CMDP's costs, where GSRL's curve lies against each other method's (`curve_verdict`), where the
+    paper's GSRL point lies against it (`paper_on_curve`), and how many policies each evaluation finds safe in every
+    episode."""
+    gsrl, csrl, cmdp = f"GSRL-{N}", "CSRL (Alg. 1)", "CSRL (eq. 4)"
+    by, deltas, budgets, seeds = frontier_runs(runs, env, N)
 
     def cell(members):
         if not members:
@@ -209,13 +227,59 @@ def readme_frontier(runs: list[Run], env: str, N: int = 5) -> str:
     lines += [f"By {name}, {gsrl}'s curve (means over seeds) "
               + " and ".join(f"{curve_verdict(curve(gsrl, point), curve(other, point))} {other}'s" for other in (csrl, cmdp))
               + "." for name, point in measures]
-    lines += [paper_on_curve(env, [(statistics.fmean(r.summary["safety_mean"] for r in by[gsrl, x]),
-                                    statistics.fmean(r.summary["return_mean"] for r in by[gsrl, x]),
-                                    statistics.stdev([r.summary["return_mean"] for r in by[gsrl, x]]) if len(by[gsrl, x]) > 1 else 0.0, x)
-                                   for x in deltas], gsrl)]
+    lines += [gsrl_on_paper(by, deltas, env, N)]
     kinds = [("deterministically", lambda r: r.eval)] + [("stochastically", lambda r: r.eval["stochastic"])] * stochastic
     lines += [f"Evaluated {kind}, {sum(ev(r)['safe_rate'] == 1.0 for r in every)} of {len(every)} policies are safe in "
               f"every one of their {every[0].eval['episodes']} episodes." for kind, ev in kinds]
+    return "\n".join(lines) + "\n"
+
+
+def readme_sweep(runs: list[Run], env: str = "ball-run", sparse: float = 0.05) -> str:
+    """The README's N sweep block, generated from the records: GSRL-N on `env` for each N and seed that
+    `experiments.py sweep` runs by default, its return and safety (the paper's statistic, mean ± sample std over
+    seeds) and the share of PPO's batches in which some g_t was 1 (elsewhere the constraint gives the policy no
+    gradient); once every record is in, which N ends the safest and which have a signal in under `sparse` of them."""
+    default = lambda name: next(p.default for p in experiments.sweep_cmd.params if p.name == name)
+    T = Config.horizon - 1
+    Ns = [T if n == "T" else int(n) for n in default("Ns").split(",")]
+    seeds = [int(x) for x in default("seeds").split(",")]
+    want = {(N, seed): experiments.grid_config({}, env, seed, N=N) for N in Ns for seed in seeds}
+    by = {N: [] for N in Ns}
+    for r in runs:
+        for (N, seed), cfg in want.items():
+            if r.cfg.env == env and experiments.same_run(r.cfg, cfg):
+                by[N].append(r)
+    label = lambda N: "T" if N == T else str(N)
+    ret, safety, signal = ((lambda r: r.summary["return_mean"]), (lambda r: r.summary["safety_mean"]),
+                           (lambda r: r.updates["with_signal"]))
+    lines = ["| N | return | training safety | batches with some g_t = 1 |", "|---|---|---|---|"]
+    for N, members in by.items():
+        only = f" ({seed_list(sorted(r.cfg.seed for r in members))} only)" if 0 < len(members) < len(seeds) else ""
+        lines.append(f"| {label(N)} | " + (" | ".join(mean_std(list(map(f, members))) for f in (ret, safety, signal)) + only
+                                           if members else "no record yet | | ") + " |")
+    if any(len(members) < len(seeds) for members in by.values()):
+        have = sum(map(len, by.values()))
+        return "\n".join(lines + ["", f"{have} of the sweep's {len(want)} runs have records so far."]) + "\n"
+    mean = lambda f, N: statistics.fmean(map(f, by[N]))
+    safest = max(Ns, key=lambda N: mean(safety, N))
+    lines += ["", f"N = {label(safest)} ends the safest ({mean_std(list(map(safety, by[safest])))})."]
+    few = [N for N in Ns if mean(signal, N) < sparse]
+    if few:
+        lines[-1] += (f" For N = {', '.join(map(label, few))}, under {sparse * 100:g} % of PPO's batches hold a window with g_t = 1, "
+                      f"so the constraint gives the policy almost no gradient: training safety "
+                      + ", ".join(f"{mean(safety, N):.2f}" for N in few) + " in the mean over seeds.")
+    return "\n".join(lines) + "\n"
+
+
+def paper_on_frontiers(runs: list[Run], N: int = 5) -> str:
+    """The README's list of where the paper's GSRL point lies on each frontier (`paper_on_curve`), or how many of the
+    frontier's runs have records while it is incomplete."""
+    lines = []
+    for env in experiments.FRONTIERS:
+        by, deltas, budgets, seeds = frontier_runs(runs, env, N)
+        total, have = 3 * len(deltas) * len(seeds), sum(map(len, by.values()))
+        lines.append(f"- {env}: " + (gsrl_on_paper(by, deltas, env, N) if have == total else
+                                     f"{have} of the frontier's {total} runs have records so far."))
     return "\n".join(lines) + "\n"
 
 
@@ -258,7 +322,7 @@ def targets_table(runs: list[Run], seeds: int = 3) -> str:
     return "\n".join([f"| target{span} | per seed | met |", "|---|---|---|", *rows]) + "\n"
 
 
-GENERATED = re.compile(r"(<!-- (table1|claims|frontier of \S+|seeds|targets|compute) from (\S+): [^\n]*-->\n)(.*?)(<!-- /(?:table1|claims|frontier|seeds|targets|compute) -->)", re.S)
+GENERATED = re.compile(r"(<!-- (table1|claims|frontier of \S+|paper on the frontiers|sweep|seeds|targets|compute) from (\S+): [^\n]*-->\n)(.*?)(<!-- /(?:table1|claims|frontier|paper|sweep|seeds|targets|compute) -->)", re.S)
 
 
 def braces(pattern: str) -> list[str]:
@@ -270,7 +334,7 @@ def braces(pattern: str) -> list[str]:
 def generated_blocks(text: str, root: Path) -> str:
     """`text` (a Markdown file) with each generated block remade from the records its marker names, relative to
     `root`: `<!-- table1 from FOLDER: ... -->` (`readme_table1`), `<!-- frontier of TASK from FOLDER: ... -->`
-    (`readme_frontier`), `<!-- claims from FOLDER: ... -->` (`claims_by_task`), `<!-- compute from FOLDER: ... -->` (`compute_table`), `<!-- targets from GLOB: ... -->` (`targets_table`) and `<!-- seeds from GLOB: ... -->` (`seeds_table`, what
+    (`readme_frontier`), `<!-- claims from FOLDER: ... -->` (`claims_by_task`), `<!-- compute from FOLDER: ... -->` (`compute_table`), `<!-- sweep from FOLDER: ... -->` (`readme_sweep`), `<!-- paper on the frontiers from FOLDER: ... -->` (`paper_on_frontiers`), `<!-- targets from GLOB: ... -->` (`targets_table`) and `<!-- seeds from GLOB: ... -->` (`seeds_table`, what
     `gspd.py plot` prints, its settings in the order of GLOB's `{a,b}` alternatives), each
     closed by its `<!-- /kind -->`. `make docs` writes them; tests/test_readme.py fails when a file differs."""
     def remade(m: re.Match) -> str:
@@ -285,7 +349,8 @@ def generated_blocks(text: str, root: Path) -> str:
         elif kind == "targets":
             body = targets_table(runs)
         else:
-            body = {"table1": readme_table1, "claims": claims_by_task, "compute": compute_table}.get(kind, lambda runs: readme_frontier(runs, kind.split()[-1]))(runs)
+            body = {"table1": readme_table1, "claims": claims_by_task, "compute": compute_table, "sweep": readme_sweep,
+                    "paper on the frontiers": paper_on_frontiers}.get(kind, lambda runs: readme_frontier(runs, kind.split()[-1]))(runs)
         return m[1] + body + m[5]
     return GENERATED.sub(remade, text)
 

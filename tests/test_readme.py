@@ -27,10 +27,13 @@ def test_generated_blocks_are_remade_from_their_records(path):
 
 
 def test_the_readme_and_the_docs_have_their_generated_blocks():
-    """Table 1's and the three frontiers' blocks are in the README, the per-task claims and tables in docs/table1.md,
-    and the study's tables and targets in docs/learner.md, each remade from its records as they land."""
+    """Table 1's block and the paper's points on the three frontiers are in the README, the frontiers and the N sweep
+    in docs/frontiers.md, the per-task claims and tables in docs/table1.md, the study's tables and targets in
+    docs/learner.md and the grid's compute in results/README, each remade from its records as they land."""
     blocks = lambda path: [m[1] for m in generated.GENERATED.findall(path.read_text())]
-    assert sorted(blocks(ROOT / "README.md")) == ["frontier of ball-circle", "frontier of ball-run", "frontier of car-reach", "table1"]
+    assert blocks(ROOT / "README.md") == ["table1", "paper on the frontiers"]
+    assert blocks(ROOT / "docs" / "frontiers.md") == [f"frontier of {env}" for env in experiments.FRONTIERS] + ["sweep"]
+    assert blocks(ROOT / "results" / "README.md") == ["compute"]
     table1 = blocks(ROOT / "docs" / "table1.md")
     assert table1 == ["claims", *["seeds"] * 6] and {m[1].split()[0] for m in generated.GENERATED.findall((ROOT / "docs" / "learner.md").read_text())} == {"seeds", "targets"}
 
@@ -64,6 +67,21 @@ def test_the_compute_block_sums_each_tasks_training_time_by_hand():
     td3 = replace(fake("car-reach", "GSRL-5", 0, 1.0, 0.9), summary={"wall_time_s": 7200.0})
     assert generated.compute_table([*runs, td3]).splitlines()[2:] == [
         "| ball-run, PPO | 3 | 100–3300 s | 1.0 h |", "| car-reach, TD3 | 1 | 7200–7200 s | 2.0 h |", "| all | 4 | 100–7200 s | 3.0 h |"]
+
+
+def test_the_sweep_block_names_the_safest_N_and_those_without_a_signal_by_hand():
+    def run(N, seed):  # safety peaks at N = 5; N = 50 and T have a window with g_t = 1 in 1 % of their batches
+        safety = {0: 0.90, 1: 0.91, 2: 0.92, 5: 0.96, 10: 0.93, 50: 0.10, 199: 0.0}[N] + 0.01 * seed
+        return records.Run(experiments.grid_config({}, "ball-run", seed, N=N), {}, {"return_mean": 400.0 - N, "safety_mean": safety},
+                           None, {"with_signal": 0.01 if N >= 50 else 1.0})
+    runs = [run(N, seed) for N in (0, 1, 2, 5, 10, 50, 199) for seed in (0, 1, 2)]
+    block = generated.readme_sweep(runs)
+    assert "| 5 | 395.00 ± 0.00 | 0.97 ± 0.01 | 1.00 ± 0.00 |" in block and "| T | 201.00 ± 0.00 |" in block
+    assert block.endswith("N = 5 ends the safest (0.97 ± 0.01). For N = 50, T, under 5 % of PPO's batches hold a window with "
+                          "g_t = 1, so the constraint gives the policy almost no gradient: training safety 0.11, 0.01 in the mean over seeds.\n")
+    partial = generated.readme_sweep([r for r in runs if not (r.cfg.N == 10 and r.cfg.seed == 2)])
+    assert "| 10 | 390.00 ± 0.00 | 0.94 ± 0.01 | 1.00 ± 0.00 (seeds 0, 1 only) |" in partial and partial.endswith("20 of the sweep's 21 runs have records so far.\n")
+    assert "ends the safest" not in generated.readme_sweep([replace(r, cfg=replace(r.cfg, delta=0.1)) for r in runs])  # another δ is not the sweep
 
 
 def test_a_claims_verdict_follows_its_stated_rule():
