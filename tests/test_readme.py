@@ -69,6 +69,31 @@ def test_the_compute_block_sums_each_tasks_training_time_by_hand():
         "| ball-run, PPO | 3 | 100–3300 s | 1.0 h |", "| car-reach, TD3 | 1 | 7200–7200 s | 2.0 h |", "| all | 4 | 100–7200 s | 3.0 h |"]
 
 
+def test_a_complete_frontier_block_reads_the_curves_and_the_papers_point_by_hand():
+    """ball-run's 36 runs, made up: GSRL-5 safer than CSRL (Alg. 1) at every δ and higher in return, the CMDP the
+    least safe; the paper's GSRL-5 point (379.93 at 0.87) lies under the safest-to-loosest curve's loose end."""
+    def run(over, seed, ret, safety, det, cost=0.0):
+        ev = lambda rate: {"episodes": 200, "return_mean": ret, "cost_mean": cost, "safe_rate": rate, "safe_rate_lower95": rate - 0.05, "target": 0.95}
+        return records.Run(experiments.grid_config({}, "ball-run", seed, **over), {"avg_cost": [cost + 0.01 * seed]},
+                           {"return_mean": ret + seed, "safety_mean": safety}, {**ev(det), "stochastic": ev(safety)}, None, "abc1234")
+    shape = {"GSRL-5": lambda d: (300 + 500 * d, 1 - d / 2, 1.0), "CSRL (Alg. 1)": lambda d: (280 + 400 * d, 1 - d, 0.99),
+             "CSRL (eq. 4)": lambda d: (420 + d, 0.7, 0.98)}
+    runs = [run(over, seed, *shape[method](x), cost=x) for method, x, over in experiments.frontier_settings(5, experiments.DELTAS, experiments.DEFAULT_BUDGETS)
+            for seed in (0, 1, 2)]
+    block = generated.readme_frontier(runs, "ball-run")
+    assert "| δ = 0.2 | 401.00 ± 1.00 at 0.90 ± 0.00 | 361.00 ± 1.00 at 0.80 ± 0.00 | d = 5 | 426.00 ± 1.00 at 0.70 ± 0.00 |" in block
+    assert "the safer of GSRL-5 and CSRL (Alg. 1) at δ = 0.2: GSRL-5, 0.1: GSRL-5, 0.05: GSRL-5, 0.02: GSRL-5; the CMDP's safety ranges over 0.70–0.70" in block
+    assert "d = 0.05: 0.05 / 0.06 / 0.07; d = 0.5: 0.50 / 0.51 / 0.52" in block
+    assert "By the training statistic, GSRL-5's curve (means over seeds) lies above CSRL (Alg. 1)'s and crosses CSRL (eq. 4)'s." in block
+    assert ("The paper's GSRL-5 point, 379.93 at 0.87, lies outside this GSRL-5 curve's range of training safety (0.90–0.99) and "
+            "under it: its nearest end, δ = 0.2, is safer at 0.90 and makes 401.00") in block
+    assert block.endswith("Evaluated deterministically, 12 of 36 policies are safe in every one of their 200 episodes.\n"
+                          "Evaluated stochastically, 0 of 36 policies are safe in every one of their 200 episodes.\n")
+    lines = generated.paper_on_frontiers(runs).splitlines()
+    assert lines[0].startswith("- ball-run: The paper's GSRL-5 point, 379.93 at 0.87, lies outside") and lines[1:] == [
+        "- ball-circle: 0 of the frontier's 36 runs have records so far.", "- car-reach: 0 of the frontier's 36 runs have records so far."]
+
+
 def test_the_sweep_block_names_the_safest_N_and_those_without_a_signal_by_hand():
     def run(N, seed):  # safety peaks at N = 5; N = 50 and T have a window with g_t = 1 in 1 % of their batches
         safety = {0: 0.90, 1: 0.91, 2: 0.92, 5: 0.96, 10: 0.93, 50: 0.10, 199: 0.0}[N] + 0.01 * seed
