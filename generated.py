@@ -154,6 +154,11 @@ def paper_on_curve(env: str, curve: list[tuple[float, float, float, float]], gsr
             f"{here:.2f} (read between δ = {d0:g} and δ = {d1:g}, whose return stds over seeds are {sd0:.2f} and {sd1:.2f}).")
 
 
+def cli_default(command, name: str) -> str:
+    """The default of option `name` of one of experiments.py's commands: the grid its blocks read."""
+    return next(p.default for p in command.params if p.name == name)
+
+
 def frontier_runs(runs: list[Run], env: str, N: int = 5) -> tuple[dict, list[float], list[float], list[int]]:
     """The runs of `env`'s frontier among `runs`, by (method, δ or budget), for the targets and seeds that
     `experiments.py frontier` runs by default; with those targets (δ, then the budgets, loosest first) and seeds."""
@@ -166,11 +171,16 @@ def frontier_runs(runs: list[Run], env: str, N: int = 5) -> tuple[dict, list[flo
             by.setdefault((method, r.cfg.delta), []).append(r)
         elif method == cmdp:
             by.setdefault((cmdp, r.cfg.budget), []).append(r)
-    seeds = [int(x) for x in next(p.default for p in experiments.frontier_cmd.params if p.name == "seeds").split(",")]
+    seeds = [int(x) for x in cli_default(experiments.frontier_cmd, "seeds").split(",")]
     deltas = sorted(experiments.DELTAS, reverse=True)  # the targets and seeds `experiments.py frontier` runs
     budgets = sorted(experiments.BUDGETS.get(env, experiments.DEFAULT_BUDGETS), reverse=True)
     by = {k: [r for r in members if r.cfg.seed in seeds] for k, members in by.items() if k[1] in (deltas if k[0] != cmdp else budgets)}
     return by, deltas, budgets, seeds
+
+
+def frontier_have(by: dict, deltas: list[float], seeds: list[int]) -> tuple[int, int]:
+    """How many of a frontier's runs have records, and how many it has: three methods × targets × seeds."""
+    return sum(map(len, by.values())), 3 * len(deltas) * len(seeds)
 
 
 def gsrl_on_paper(by: dict, deltas: list[float], env: str, N: int = 5) -> str:
@@ -203,7 +213,7 @@ def readme_frontier(runs: list[Run], env: str, N: int = 5) -> str:
                      f"| {cell(by.get((cmdp, d), []))} |")
     lines += ["", f"The paper's points (its Table 1, return at training safety): {experiments.paper_points_said(env, N)}; "
               f"drawn as crosses in `results/frontier-{env}.png`."]
-    total, have = 3 * len(deltas) * len(seeds), sum(map(len, by.values()))
+    have, total = frontier_have(by, deltas, seeds)
     if have < total:
         return "\n".join(lines + ["", f"{have} of the frontier's {total} runs have records so far; the rest of this block (which "
                                        "method is safer at each target, the CMDP's costs, where the curves lie, the evaluations) "
@@ -239,10 +249,9 @@ def readme_sweep(runs: list[Run], env: str = "ball-run", sparse: float = 0.05) -
     `experiments.py sweep` runs by default, its return and safety (the paper's statistic, mean ± sample std over
     seeds) and the share of PPO's batches in which some g_t was 1 (elsewhere the constraint gives the policy no
     gradient); once every record is in, which N ends the safest and which have a signal in under `sparse` of them."""
-    default = lambda name: next(p.default for p in experiments.sweep_cmd.params if p.name == name)
     T = Config.horizon - 1
-    Ns = [T if n == "T" else int(n) for n in default("Ns").split(",")]
-    seeds = [int(x) for x in default("seeds").split(",")]
+    Ns = [T if n == "T" else int(n) for n in cli_default(experiments.sweep_cmd, "Ns").split(",")]
+    seeds = [int(x) for x in cli_default(experiments.sweep_cmd, "seeds").split(",")]
     want = {(N, seed): experiments.grid_config({}, env, seed, N=N) for N in Ns for seed in seeds}
     by = {N: [] for N in Ns}
     for r in runs:
@@ -277,7 +286,7 @@ def paper_on_frontiers(runs: list[Run], N: int = 5) -> str:
     lines = []
     for env in experiments.FRONTIERS:
         by, deltas, budgets, seeds = frontier_runs(runs, env, N)
-        total, have = 3 * len(deltas) * len(seeds), sum(map(len, by.values()))
+        have, total = frontier_have(by, deltas, seeds)
         lines.append(f"- {env}: " + (gsrl_on_paper(by, deltas, env, N) if have == total else
                                      f"{have} of the frontier's {total} runs have records so far."))
     return "\n".join(lines) + "\n"
